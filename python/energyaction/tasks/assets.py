@@ -145,7 +145,9 @@ DUSTPAN = dict(width=0.2, depth=0.14, floor=0.003, wall=0.006, wall_height=0.05,
                mass=0.5)
 BROOM = dict(handle_radius=0.012, handle_length=0.22, head=(0.035, 0.16, 0.03), mass=0.15)
 BOTTLE = dict(radius=0.03, height=0.14, neck_radius=0.012, neck_height=0.05, mass=0.2)
-ROPE = dict(segments=8, segment_length=0.05, radius=0.012, mass=0.012, damping=0.002)
+# No joint damping on the rope: the scene applies URDF damping explicitly, which is unstable for links
+# this light (d dt / I > 2); the joint friction (an implicit velocity motor) resists bending instead.
+ROPE = dict(segments=8, segment_length=0.05, radius=0.012, mass=0.03, friction=0.003)
 
 
 # ----------------------------------------------------------------------------- assets
@@ -408,8 +410,9 @@ def bottle_urdf(rgba: Vec = (0.2, 0.6, 0.3, 1.0)) -> str:
 
 def rope_urdf(segments: int = ROPE["segments"], segment_length: float = ROPE["segment_length"],
               radius: float = ROPE["radius"], rgba: Vec = (0.8, 0.35, 0.1, 1.0)) -> str:
-    """Rope: chain of capsules along +x; consecutive capsules joined by two revolute joints (yaw about z,
-    pitch about y) through a massless-ish connector. Link ``seg_0`` is the head, ``seg_<n-1>`` the tail."""
+    """Rope: chain of capsules along +x joined by revolute joints about z (``bend_<k>``): it bends in
+    the table plane. Link ``seg_0`` (the root) is the head, ``seg_<n-1>`` the tail; each segment's
+    frame sits at its head-side end."""
     if segments < 2:
         raise ValueError(f"segments: expected >= 2, got {segments}")
     u = Urdf("rope")
@@ -420,16 +423,13 @@ def rope_urdf(segments: int = ROPE["segments"], segment_length: float = ROPE["se
     for k in range(segments):
         link = u.link(f"seg_{k}", m, contact=GRIP)
         link.com = (seg_len / 2, 0, 0)
-        link.inertia = _cyl_inertia(m, radius, seg_len)
+        ixx, iyy, izz = _cyl_inertia(m, radius, seg_len)
+        link.inertia = (izz, ixx, iyy)  # the capsule lies along x
         u.shape(link, "capsule", (radius, core), (seg_len / 2, 0, 0), (0, math.pi / 2, 0), material=mat)
-        if k + 1 < segments:
-            c = u.link(f"knot_{k}", 0.002)
-            c.inertia = (1e-7, 1e-7, 1e-7)
-            u.joint(f"yaw_{k}", "revolute", f"seg_{k}", f"knot_{k}", (seg_len, 0, 0), axis=(0, 0, 1),
-                    limits=(-1.2, 1.2), effort=1.0, velocity=10.0, damping=ROPE["damping"])
-            u.joint(f"pitch_{k}", "revolute", f"knot_{k}", f"seg_{k + 1}", (0, 0, 0), axis=(0, 1, 0),
-                    limits=(-0.8, 0.8), effort=1.0, velocity=10.0, damping=ROPE["damping"])
-    return u.xml(f"Rope: {segments} capsules.")
+        if k > 0:
+            u.joint(f"bend_{k - 1}", "revolute", f"seg_{k - 1}", f"seg_{k}", (seg_len, 0, 0), axis=(0, 0, 1),
+                    limits=(-1.0, 1.0), effort=1.0, velocity=10.0, damping=0.0, friction=ROPE["friction"])
+    return u.xml(f"Rope: {segments} capsules bending in the table plane.")
 
 
 def zone_urdf(size: Vec, rgba: Vec = (0.1, 0.8, 0.2, 1.0)) -> str:

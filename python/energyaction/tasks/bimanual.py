@@ -416,6 +416,7 @@ class BimanualPickLaptop(_PedestalPick):
         return "pick up the laptop with both arms"
 
 
+@register
 class BimanualStraightenRope(BimanualTask):
     """Grasp both ends of a bent rope and lay it straight with each end in its zone."""
 
@@ -432,20 +433,27 @@ class BimanualStraightenRope(BimanualTask):
 
     def _place(self, rng):
         n = ROPE["segments"]
-        x0 = rng.uniform(0.42, 0.5)
-        # Head on the left (+y), the rope heading towards -y with random bends in the plane.
-        self.set_pose(self.rope, [x0, rng.uniform(0.12, 0.17), ROPE["radius"] + 0.001],
-                      _yaw_quat(-np.pi / 2 + rng.uniform(-0.3, 0.3)))
-        q = np.zeros(self.scene.num_joints(self.rope))
-        bends = rng.uniform(-0.5, 0.5, n - 1)
-        for k in range(n - 1):
-            q[self.scene.joint_index(self.rope, f"yaw_{k}")] = bends[k]
-        self.scene.set_joint_positions(self.rope, q)
         span = 0.34
-        self.goals = [np.array([0.5, span / 2, 0.0]) + [rng.uniform(-0.03, 0.03), 0, 0],
-                      np.array([0.5, -span / 2, 0.0]) + [rng.uniform(-0.03, 0.03), 0, 0]]
+        self.goals = [np.array([0.5 + rng.uniform(-0.03, 0.03), span / 2, 0.0]),
+                      np.array([0.5 + rng.uniform(-0.03, 0.03), -span / 2, 0.0])]
         for z, g in zip(self.zones, self.goals):
             self.set_pose(z, g)
+        # Head on the left (+y), the rope heading towards -y with random bends in the table plane;
+        # redrawn until the rope lies in reach of both arms and is not already straightened.
+        q = np.zeros(self.scene.num_joints(self.rope))
+        for _ in range(100):
+            self.set_pose(self.rope, [rng.uniform(0.4, 0.52), rng.uniform(0.06, 0.2), ROPE["radius"] + 0.001],
+                          _yaw_quat(-np.pi / 2 + rng.uniform(-0.5, 0.5)))
+            bends = rng.uniform(-0.45, 0.45, n - 1)
+            for k in range(n - 1):
+                q[self.scene.joint_index(self.rope, f"bend_{k}")] = bends[k]
+            self.scene.set_joint_positions(self.rope, q)
+            points = np.array([self.position(self.rope, self.link(self.rope, f"seg_{k}")) for k in range(n)]
+                              + [self.end_point("tail")])
+            reachable = np.all((points[:, 0] > 0.32) & (points[:, 0] < 0.64) & (np.abs(points[:, 1]) < 0.3))
+            if reachable and not self._success():
+                return
+        raise RuntimeError("bimanual_straighten_rope: no valid rope layout in 100 draws")
 
     def end_point(self, which: str) -> np.ndarray:
         """World position of the rope's head (outer end of seg_0) or tail (outer end of the last segment)."""
