@@ -16,19 +16,17 @@
     <collision><origin xyz="0 0.1425 0.21" rpy="0 0 0"/><geometry><box size="0.26 0.015 0.42"/></geometry></collision>
     <visual><origin xyz="0.1225 0 0.21" rpy="0 0 0"/><geometry><box size="0.015 0.3 0.42"/></geometry><material name="white"/></visual>
     <collision><origin xyz="0.1225 0 0.21" rpy="0 0 0"/><geometry><box size="0.015 0.3 0.42"/></geometry></collision>
-    <visual><origin xyz="0.0075 0 0.22" rpy="0 0 0"/><geometry><box size="0.245 0.27 0.02"/></geometry><material name="white"/></visual>
-    <collision><origin xyz="0.0075 0 0.22" rpy="0 0 0"/><geometry><box size="0.245 0.27 0.02"/></geometry></collision>
   </link>
   <link name="door">
     <inertial><origin xyz="-0.01 -0.15 0.21" rpy="0 0 0"/><mass value="1"/><inertia ixx="0.0222" ixy="0" ixz="0" iyy="0.0147333" iyz="0" izz="0.00753333"/></inertial>
     <visual><origin xyz="-0.01 -0.15 0.21" rpy="0 0 0"/><geometry><box size="0.02 0.3 0.416"/></geometry><material name="door"/></visual>
     <collision><origin xyz="-0.01 -0.15 0.21" rpy="0 0 0"/><geometry><box size="0.02 0.3 0.416"/></geometry></collision>
-    <visual><origin xyz="-0.052 -0.27 0.21" rpy="0 0 0"/><geometry><box size="0.016 0.016 0.14"/></geometry><material name="handle"/></visual>
-    <collision><origin xyz="-0.052 -0.27 0.21" rpy="0 0 0"/><geometry><box size="0.016 0.016 0.14"/></geometry></collision>
-    <visual><origin xyz="-0.04 -0.27 0.146" rpy="0 0 0"/><geometry><box size="0.04 0.012 0.012"/></geometry><material name="handle"/></visual>
-    <collision><origin xyz="-0.04 -0.27 0.146" rpy="0 0 0"/><geometry><box size="0.04 0.012 0.012"/></geometry></collision>
-    <visual><origin xyz="-0.04 -0.27 0.274" rpy="0 0 0"/><geometry><box size="0.04 0.012 0.012"/></geometry><material name="handle"/></visual>
-    <collision><origin xyz="-0.04 -0.27 0.274" rpy="0 0 0"/><geometry><box size="0.04 0.012 0.012"/></geometry></collision>
+    <visual><origin xyz="-0.052 -0.21 0.21" rpy="0 0 0"/><geometry><box size="0.016 0.12 0.016"/></geometry><material name="handle"/></visual>
+    <collision><origin xyz="-0.052 -0.21 0.21" rpy="0 0 0"/><geometry><box size="0.016 0.12 0.016"/></geometry></collision>
+    <visual><origin xyz="-0.04 -0.264 0.21" rpy="0 0 0"/><geometry><box size="0.04 0.012 0.012"/></geometry><material name="handle"/></visual>
+    <collision><origin xyz="-0.04 -0.264 0.21" rpy="0 0 0"/><geometry><box size="0.04 0.012 0.012"/></geometry></collision>
+    <visual><origin xyz="-0.04 -0.156 0.21" rpy="0 0 0"/><geometry><box size="0.04 0.012 0.012"/></geometry><material name="handle"/></visual>
+    <collision><origin xyz="-0.04 -0.156 0.21" rpy="0 0 0"/><geometry><box size="0.04 0.012 0.012"/></geometry></collision>
     <contact><lateral_friction value="1"/><spinning_friction value="0.01"/></contact>
   </link>
   <joint name="hinge" type="revolute">

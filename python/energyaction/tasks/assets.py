@@ -133,8 +133,8 @@ GRIP = {"lateral_friction": 1.0, "spinning_friction": 0.01}
 BUTTON = dict(base=(0.08, 0.08, 0.03), cap_radius=0.025, cap_height=0.02, travel=0.012, pressed=0.007)
 CABINET = dict(width=0.32, depth=0.3, wall=0.012, drawer_height=0.1, drawers=3, travel=0.22, base=0.08,
                handle_length=0.07, handle_thickness=0.016, handle_standoff=0.04)
-FRIDGE = dict(width=0.3, depth=0.26, height=0.42, wall=0.015, shelf=0.02, door_thickness=0.02,
-              handle_offset=0.03, handle_length=0.14, handle_thickness=0.016, handle_standoff=0.04)
+FRIDGE = dict(width=0.3, depth=0.26, height=0.42, wall=0.015, door_thickness=0.02,
+              handle_offset=0.09, handle_length=0.12, handle_thickness=0.016, handle_standoff=0.04)
 OVEN = dict(width=0.5, depth=0.32, height=0.24, wall=0.015, base=0.1, rail_height=0.05, door_thickness=0.015,
             handle_length=0.3, handle_thickness=0.016, handle_standoff=0.035)
 OVEN_TRAY = dict(width=0.44, depth=0.22, plate=0.008, handle_length=0.05, handle_thickness=0.014,
@@ -224,9 +224,9 @@ def cabinet_urdf() -> str:
 
 
 def fridge_urdf() -> str:
-    """Fridge facing -x: open-front box with a shelf, door hinged on its +y edge (revolute about -z,
-    q in [0, 1.75] rad, 0 = closed, positive swings the free edge out towards -x), vertical bar handle
-    near the free (-y) edge."""
+    """Fridge facing -x: open-front box, door hinged on its +y edge (revolute about -z, q in
+    [0, 1.75] rad, 0 = closed, positive swings the free edge out towards -x), horizontal bar handle
+    near the free (-y) edge at mid height (a grasp can slide along it while the door turns)."""
     d = FRIDGE
     u = Urdf("fridge")
     white = u.material("white", (0.92, 0.93, 0.95, 1.0))
@@ -241,7 +241,6 @@ def fridge_urdf() -> str:
     for s in (-1, 1):
         u.shape(body, "box", (dep, t, h), (0, s * (w - t) / 2, h / 2), material=white)
     u.shape(body, "box", (t, w, h), (dep / 2 - t / 2, 0, h / 2), material=white)
-    u.shape(body, "box", (dep - t, w - 2 * t, d["shelf"]), (t / 2, 0, 0.22), material=white)  # upper shelf
     door = u.link("door", 1.0, contact=GRIP)
     dt = d["door_thickness"]
     door.com = (-dt / 2, -w / 2, h / 2)
@@ -249,11 +248,10 @@ def fridge_urdf() -> str:
     # Door frame: on the hinge axis (front, +y edge); the door extends towards -y.
     u.shape(door, "box", (dt, w, h - 0.004), (-dt / 2, -w / 2, h / 2), material=door_m)
     hy = -w + d["handle_offset"]
-    ht = d["handle_thickness"]
-    u.shape(door, "box", (ht, ht, d["handle_length"]), (-dt - d["handle_standoff"] + ht / 2, hy, h / 2), material=metal)
+    ht, hl, so = d["handle_thickness"], d["handle_length"], d["handle_standoff"]
+    u.shape(door, "box", (ht, hl, ht), (-dt - so + ht / 2, hy, h / 2), material=metal)
     for s in (-1, 1):
-        u.shape(door, "box", (d["handle_standoff"], 0.012, 0.012),
-                (-dt - d["handle_standoff"] / 2, hy, h / 2 + s * (d["handle_length"] / 2 - 0.006)), material=metal)
+        u.shape(door, "box", (so, 0.012, 0.012), (-dt - so / 2, hy + s * (hl / 2 - 0.006), h / 2), material=metal)
     u.joint("hinge", "revolute", "body", "door", (-dep / 2, w / 2, 0), axis=(0, 0, -1), limits=(0.0, 1.75),
             effort=50.0, velocity=2.0, damping=0.5, friction=0.1)
     return u.xml("Fridge facing -x with a door hinged at its +y edge.")

@@ -13,8 +13,8 @@ from .assets import BOTTLE, BUTTON, CABINET, FRIDGE, LAPTOP, OVEN, OVEN_TRAY, RO
 from .base import ARMS
 from .base import ExpertStep
 from .geometry import quat_from_axis_angle, quat_multiply, quat_to_matrix, yaw_of
-from .poses import closest_symmetric, down, horizontal, keypose
-from .scene_task import Body, SimTask
+from .poses import approach_axis, closest_symmetric, down, horizontal, keypose
+from .scene_task import Body, SimTask, flip_about_approach
 from .unimanual import COLORS, HIDDEN, OpenDrawer, _drawer_interior, _grasp_yaw, _inside_drawer, _yaw_quat
 
 __all__ = ["DualPushButtons", "CoordinatedLiftBall", "CoordinatedPushBox", "HandoverItemEasy", "HandoverItem"]
@@ -572,25 +572,16 @@ class CoordinatedPutItemInDrawer(BimanualTask):
         return f"put the item in the {self.variations[self.variation]} drawer"
 
 
-def _arc_keyposes(hinge, axis_sign, local_xy, angles, heading0, z, gripper):
-    """TCP keyposes holding a handle on a door that turns about a vertical hinge: the handle at
-    ``hinge + Rz(axis_sign * a) local_xy`` and the approach heading ``heading0 + axis_sign * a``."""
-    out = []
-    for a in angles:
-        c, s = np.cos(axis_sign * a), np.sin(axis_sign * a)
-        xy = np.array([c * local_xy[0] - s * local_xy[1], s * local_xy[0] + c * local_xy[1]])
-        out.append((np.array([hinge[0] + xy[0], hinge[1] + xy[1], z]), heading0 + axis_sign * a, gripper))
-    return out
-
-
 class CoordinatedPutBottleInFridge(BimanualTask):
-    """The left arm swings the fridge door open by its handle; the right arm picks up the bottle with
-    a side grasp and puts it inside; both grippers end empty (RLBench2 coordinated_put_bottle_in_fridge)."""
+    """The left arm swings the fridge door open by its handle and lets go; the right arm picks up the
+    bottle with a side grasp and puts it inside; both grippers end empty (RLBench2
+    coordinated_put_bottle_in_fridge)."""
 
     name = "coordinated_put_bottle_in_fridge"
     variations = ("bottle",)
-    open_angle = np.radians(100)
-    max_keyposes = 16
+    open_angle = np.radians(80)
+    arc_steps = 5
+    max_keyposes = 18
 
     def _create(self):
         self.fridge = self.add_asset("fridge.urdf", HIDDEN, fixed_base=True, name="fridge")
@@ -598,61 +589,82 @@ class CoordinatedPutBottleInFridge(BimanualTask):
         self.bottle = self.add_asset("bottle.urdf", HIDDEN, name="bottle")
 
     def _place(self, rng):
-        self.front = rng.uniform(0.56, 0.6)
-        self.center_y = rng.uniform(0.02, 0.07)
+        self.front = rng.uniform(0.55, 0.59)
+        self.center_y = rng.uniform(0.0, 0.05)
         self.set_pose(self.fridge, [self.front + FRIDGE["depth"] / 2, self.center_y, 0.0])
         self.set_joint(self.fridge, "hinge", 0.0)
-        self.set_pose(self.bottle, [rng.uniform(0.36, 0.44), rng.uniform(-0.3, -0.22), 0.0])
+        self.set_pose(self.bottle, [rng.uniform(0.4, 0.46), rng.uniform(-0.3, -0.24), 0.0])
 
     @property
     def hinge(self) -> np.ndarray:
-        return np.array([self.front, self.center_y + FRIDGE["width"] / 2])
+        return np.array([self.front, self.center_y + FRIDGE["width"] / 2, 0.0])
 
-    def handle_local(self) -> np.ndarray:
-        """Handle bar centre relative to the hinge, door closed (x, y)."""
+    def handle_at(self, angle: float) -> np.ndarray:
+        """World centre of the handle bar with the door open by ``angle`` (rad)."""
         d = FRIDGE
-        return np.array([-d["door_thickness"] - d["handle_standoff"] + d["handle_thickness"] / 2,
-                         -d["width"] + d["handle_offset"]])
+        local = np.array([-d["door_thickness"] - d["handle_standoff"] + d["handle_thickness"] / 2,
+                          -d["width"] + d["handle_offset"]])
+        c, s = np.cos(-angle), np.sin(-angle)
+        xy = np.array([c * local[0] - s * local[1], s * local[0] + c * local[1]])
+        return self.hinge + [xy[0], xy[1], d["height"] / 2]
 
     def inside(self) -> bool:
         d = FRIDGE
         p = self.position(self.bottle)
-        return bool(self.front + 0.01 < p[0] < self.front + d["depth"] - d["wall"]
-                    and abs(p[1] - self.center_y) < d["width"] / 2 - d["wall"] and p[2] < 0.2)
+        return bool(self.front + 0.03 < p[0] < self.front + d["depth"] - d["wall"]
+                    and abs(p[1] - self.center_y) < d["width"] / 2 - d["wall"] and p[2] < 0.1)
 
     def _slots(self):
         d = FRIDGE
         return [Body(self.bottle, "bottle", (2 * BOTTLE["radius"],) * 2 + (BOTTLE["height"] + BOTTLE["neck_height"],)),
-                Body(self.fridge, "door_handle", (0.016, 0.016, d["handle_length"]), self.door),
+                Body(self.fridge, "door_handle", (0.016, d["handle_length"], 0.016), self.door),
                 Body(self.fridge, "fridge", (d["depth"], d["width"], d["height"]))]
 
+    def _door_plan(self):
+        """Arc keyposes (handle positions and orientations) with the best reachable pitch/flip: the
+        fingers pinch the horizontal bar vertically, the approach stays normal to the door."""
+        angles = np.linspace(0.0, self.open_angle, self.arc_steps + 1)
+        best, best_cost = None, np.inf
+        for pitch, yaw in itertools.product((0.0, 0.25, 0.5), (0.0, -0.3, 0.3)):
+            for flip in (False, True):
+                poses = []
+                for a in angles:
+                    q = horizontal(-a + yaw, pitch=pitch, roll=np.pi / 2)
+                    # TCP 1.5 cm past the bar: the bar sits mid-pad, not at the fingertips
+                    poses.append((self.handle_at(a) + 0.015 * approach_axis(q), flip_about_approach(q) if flip else q))
+                pre = (poses[0][0] - 0.1 * approach_axis(poses[0][1]), poses[0][1])
+                cost = self.path_cost("left", [pre] + poses, continuous_after_first=True)
+                if cost < best_cost:
+                    best, best_cost = poses, cost
+        return best if best is not None else poses
+
     def _expert(self):
-        z_handle = FRIDGE["height"] / 2
-        angles = np.linspace(0.0, self.open_angle, 6)
-        arc = _arc_keyposes(self.hinge, -1.0, self.handle_local(), angles, 0.0, z_handle, 0.0)
-        pre_p = arc[0][0] + [-0.1, 0, 0]
-        qh = lambda heading: self.q_near("left", horizontal(heading))  # noqa: E731
+        # 1. left arm: grasp the handle, swing the door open along the hinge arc, let go, step back.
+        arc = self._door_plan()
+        p0, q0 = arc[0]
+        yield self.both(keypose(p0 - 0.1 * approach_axis(q0), q0, 1.0), None, label="before handle")
+        yield self.both(keypose(p0, q0, 0.0), None, cartesian=True, label="grasp handle")
+        for p, q in arc[1:]:  # short joint-space moves: the grasp slides along the bar where they leave the arc
+            yield self.both(keypose(p, q, 0.0), None, label="swing door")
+        p_last, q_last = arc[-1]
+        yield self.both(keypose(p_last, q_last, 1.0), None, label="release door")
+        back = p_last - 0.08 * approach_axis(q_last)
+        yield self.both(keypose(back, q_last, 1.0), None, cartesian=True, label="step back")
+        yield self.both(keypose([0.3, 0.45, 0.4], down(0.0), 1.0), None, label="left out of the way")
+        # 2. right arm: side-grasp the bottle, carry it into the fridge, put it down, retreat.
         b = self.position(self.bottle)
-        grasp_z = 0.07
-        qb = self.q_near("right", horizontal(0.0))
-        bottle_grasp = np.array([b[0], b[1], grasp_z])
-        yield self.both(keypose(pre_p, qh(0.0), 1.0), keypose(bottle_grasp + [-0.1, 0, 0], qb, 1.0),
-                        label="pre-grasp handle / bottle")
-        yield self.both(keypose(arc[0][0], qh(0.0), 0.0), keypose(bottle_grasp, qb, 0.0), cartesian=True,
-                        label="grasp handle / bottle")
-        yield self.both(None, keypose(bottle_grasp + [0, 0, 0.03], qb, 0.0), cartesian=True, label="lift bottle")
-        for p, heading, g in arc[1:]:
-            yield self.both(keypose(p, qh(heading), 0.0), None, cartesian=True, label="swing door")
-        inside = np.array([self.front + 0.12, self.center_y - 0.02, FRIDGE["wall"] + grasp_z + 0.004])
-        yield self.both(None, keypose(inside + [-0.22, 0, 0.01], qb, 0.0), label="bottle before fridge")
+        grasp = np.array([b[0], b[1], 0.07])
+        inside = np.array([self.front + 0.1, self.center_y - 0.07, FRIDGE["wall"] + 0.07 + 0.004])
+        before = inside + [-0.2, 0, 0.01]
+        qb = self.orient("right", [grasp - [0.1, 0, 0], grasp, grasp + [0, 0, 0.03], before, inside],
+                         self.side_grasps(0.0, pitches=(0.0, 0.2, 0.4)))
+        yield self.both(None, keypose(grasp - [0.1, 0, 0], qb, 1.0), label="before bottle")
+        yield self.both(None, keypose(grasp, qb, 0.0), cartesian=True, label="grasp bottle")
+        yield self.both(None, keypose(grasp + [0, 0, 0.03], qb, 0.0), cartesian=True, label="lift bottle")
+        yield self.both(None, keypose(before, qb, 0.0), label="bottle before fridge")
         yield self.both(None, keypose(inside + [0, 0, 0.01], qb, 0.0), cartesian=True, label="insert bottle")
         yield self.both(None, keypose(inside, qb, 1.0), cartesian=True, label="put down, release")
-        yield self.both(None, keypose(inside + [-0.25, 0, 0], qb, 1.0), cartesian=True, label="right retreats")
-        p_last, heading_last, _ = arc[-1]
-        yield self.both(keypose(p_last, qh(heading_last), 1.0), None, label="release door")
-        back = np.array([np.cos(heading_last), np.sin(heading_last), 0.0])
-        yield self.both(keypose(p_last - 0.1 * back, qh(heading_last), 1.0), None, cartesian=True,
-                        label="left retreats")
+        yield self.both(None, keypose(inside - [0.22, 0, 0], qb, 1.0), cartesian=True, label="right retreats")
 
     def _success(self):
         empty = all(self.bottle not in self.touching(a) and self.fridge not in self.touching(a) for a in ARMS)

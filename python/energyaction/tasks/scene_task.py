@@ -19,7 +19,12 @@ from .base import ARMS, ObjectState, Task
 from .geometry import canonical_quat, matrix_to_quat, quat_from_axis_angle, quat_multiply, quat_to_matrix
 from .poses import ARM_Y, horizontal, keypose, side_sign
 
-__all__ = ["SimTask", "Body"]
+__all__ = ["SimTask", "Body", "flip_about_approach"]
+
+
+def flip_about_approach(quat) -> np.ndarray:
+    """``quat`` turned by pi about its approach (z) axis: the same grasp for a parallel gripper."""
+    return canonical_quat(quat_multiply(quat, quat_from_axis_angle([0, 0, 1], np.pi)))
 
 HIDDEN = (0.0, 0.0, -2.0)  # parking spot below the table for bodies until _place moves them
 CAMERAS = ("front", "overhead", "wrist_left", "wrist_right", "over_shoulder_left", "over_shoulder_right")
@@ -126,37 +131,45 @@ class SimTask(Task):
         p, q = self.tcp(arm)
         return keypose(p, q, self.world.arm(arm).gripper_command)
 
+    def path_cost(self, arm: str, poses, reference_q=None, *, continuous_after_first: bool = False) -> float:
+        """Joint travel (rad, L2) of ``arm`` through ``poses`` ((position (3,), quaternion (4,)) in
+        order, each IK warm-started at the previous solution, the first at ``reference_q`` (default
+        the current joints)); inf if any pose is unreachable, folds the arm into the table or
+        touches the scene with a link other than the fingers. A solution that needed random IK
+        restarts (a jump to another arm configuration, as the executor would make) costs 2 rad extra;
+        with ``continuous_after_first`` such a jump after the first pose makes the path infeasible
+        (for motions that must keep the arm's configuration, e.g. while holding a door)."""
+        a = self.world.arm(arm)
+        q = a.joint_positions() if reference_q is None else np.asarray(reference_q, dtype=float)
+        cost = 0.0
+        for k, (position, quat) in enumerate(poses):
+            target = np.eye(4)
+            target[:3, :3] = quat_to_matrix(quat)
+            target[:3, 3] = position
+            r = a.chain.ik(target, q, num_restarts=8, position_tolerance=1e-4, orientation_tolerance=1e-3,
+                           max_iterations=300)
+            if not (r.converged and self._clear_of_table(a, r.q) and not self._collides(arm, r.q)):
+                return np.inf
+            if r.restarts > 0 and continuous_after_first and k > 0:
+                return np.inf
+            cost += float(np.linalg.norm(r.q - q)) + (2.0 if r.restarts > 0 else 0.0)
+            q = r.q
+        return cost
+
     def orient(self, arm: str, positions, quats, *, reference_q=None) -> np.ndarray:
         """Pick a reachable grasp orientation for a motion through ``positions``.
 
         ``positions``: (3,) or (N, 3) TCP positions visited in order with the same orientation.
         ``quats``: candidate quaternions, each also tried turned by pi about its approach axis (the
-        same grasp for the parallel gripper). A candidate is feasible when IK converges at every
-        position in turn (each warm-started at the previous solution, the first at ``reference_q``,
-        default the arm's current joints) with the arm clear of the table. Among feasible
-        candidates the one with the least joint travel wins; a solution that needed random IK
-        restarts (a jump to another arm configuration, as the executor would make) costs 2 rad
-        extra. If none is feasible the first candidate is returned (the executor then reports it)."""
-        a = self.world.arm(arm)
-        q_start = a.joint_positions() if reference_q is None else np.asarray(reference_q, dtype=float)
+        same grasp for the parallel gripper). Among candidates feasible along the whole motion
+        (see :meth:`path_cost`) the one with the least joint travel wins. If none is feasible the
+        first candidate is returned (the executor then reports the failure)."""
         points = np.atleast_2d(np.asarray(positions, dtype=float))
         cands = [quats] if np.ndim(quats) == 1 else list(quats)
         best, best_cost = canonical_quat(cands[0]), np.inf
         for quat in cands:
-            flipped = canonical_quat(quat_multiply(quat, quat_from_axis_angle([0, 0, 1], np.pi)))
-            for cand in (canonical_quat(quat), flipped):
-                q, cost = q_start, 0.0
-                for point in points:
-                    target = np.eye(4)
-                    target[:3, :3] = quat_to_matrix(cand)
-                    target[:3, 3] = point
-                    r = a.chain.ik(target, q, num_restarts=8, position_tolerance=1e-4, orientation_tolerance=1e-3,
-                                   max_iterations=300)
-                    if not (r.converged and self._clear_of_table(a, r.q) and not self._collides(arm, r.q)):
-                        cost = np.inf
-                        break
-                    cost += float(np.linalg.norm(r.q - q)) + (2.0 if r.restarts > 0 else 0.0)
-                    q = r.q
+            for cand in (canonical_quat(quat), flip_about_approach(quat)):
+                cost = self.path_cost(arm, [(p, cand) for p in points], reference_q)
                 if cost < best_cost:
                     best, best_cost = cand, cost
         return best
