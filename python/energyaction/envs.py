@@ -16,9 +16,10 @@ Observations (``gymnasium.spaces.Dict``):
 - always: ``object_slots`` (S, F) float32, ``object_mask`` (S,) bool, ``proprio`` (2, 16) float32,
   ``history`` (3, 16) float32 (last three executed keyposes, oldest first), ``task_id`` (Discrete).
 - ``"rgbd"``: ``<camera>_rgb`` (H, W, 3) uint8 and ``<camera>_depth`` (H, W) float32 (m) per camera.
-- ``"pointcloud"``: ``points`` (N, 3) float32 world-frame points fused over the cameras, cropped to
-  ``workspace`` and voxel-downsampled (``voxel_size``) then resampled to exactly N (seeded by the
-  episode), ``point_colors`` (N, 3) uint8.
+- ``"pointcloud"``: ``points`` (N, 3) float32 world-frame points fused over the cameras
+  (``energyaction.render.fused_point_cloud``), cropped to :data:`WORKSPACE`, voxel-downsampled
+  (``voxel_size``) and resampled to exactly N (seeded by the episode seed and step),
+  ``point_colors`` (N, 3) uint8.
 """
 from __future__ import annotations
 
@@ -31,7 +32,7 @@ from gymnasium import spaces
 from . import tasks as task_registry
 from .tasks import ACTION_DIM, HISTORY_LEN, NUM_SLOTS, PROPRIO_DIM, SLOT_FEATURES, Task
 
-__all__ = ["TaskEnv", "make_env", "fuse_point_clouds", "OBS_MODES", "WORKSPACE", "register_envs"]
+__all__ = ["TaskEnv", "make_env", "OBS_MODES", "WORKSPACE", "register_envs"]
 
 OBS_MODES = ("state", "rgbd", "pointcloud")
 CAMERAS = ("front", "overhead", "wrist_left", "wrist_right", "over_shoulder_left", "over_shoulder_right")
@@ -43,49 +44,6 @@ POSITION_LIMIT = 5.0
 DEPTH_LIMIT = 10.0
 #: Action bounds (m) for the keypose positions.
 ACTION_POSITION_BOUNDS = np.array([[-0.2, 1.1], [-1.0, 1.0], [-0.1, 1.1]])
-
-
-def fuse_point_clouds(points: Sequence[np.ndarray], colors: Sequence[np.ndarray], *, num_points: int,
-                      workspace: np.ndarray = WORKSPACE, voxel_size: float = 0.01,
-                      rng: Optional[np.random.Generator] = None) -> Tuple[np.ndarray, np.ndarray]:
-    """Fuse per-camera world-frame point clouds into a fixed-size cloud.
-
-    Args:
-        points: per camera (..., 3) world points (m); non-finite points (no depth) are dropped.
-        colors: per camera (..., 3) uint8 colours matching ``points``.
-        num_points: N, output size.
-        workspace: (3, 2) crop box [min, max] per axis (m).
-        voxel_size: voxel edge (m); one point (the first) is kept per occupied voxel; <= 0 disables.
-        rng: generator for the final resampling to N (without replacement when enough points,
-            else with replacement); default seeded with 0.
-
-    Returns:
-        (N, 3) float32 points, (N, 3) uint8 colours. An empty crop gives zeros.
-    """
-    if len(points) != len(colors):
-        raise ValueError(f"colors: expected one array per camera ({len(points)}), got {len(colors)}")
-    if num_points < 1:
-        raise ValueError(f"num_points: expected >= 1, got {num_points}")
-    ws = np.asarray(workspace, dtype=np.float64)
-    if ws.shape != (3, 2):
-        raise ValueError(f"workspace: expected shape (3, 2), got {ws.shape}")
-    rng = np.random.default_rng(0) if rng is None else rng
-    p = np.concatenate([np.asarray(x, dtype=np.float64).reshape(-1, 3) for x in points], axis=0)
-    c = np.concatenate([np.asarray(x, dtype=np.uint8).reshape(-1, 3) for x in colors], axis=0)
-    if p.shape[0] != c.shape[0]:
-        raise ValueError(f"colors: expected {p.shape[0]} colours, got {c.shape[0]}")
-    keep = np.all(np.isfinite(p), axis=1)
-    keep &= np.all((p >= ws[:, 0]) & (p <= ws[:, 1]), axis=1)
-    p, c = p[keep], c[keep]
-    if voxel_size > 0 and len(p):
-        cells = np.floor((p - ws[:, 0]) / voxel_size).astype(np.int64)
-        _, first = np.unique(cells, axis=0, return_index=True)
-        first.sort()
-        p, c = p[first], c[first]
-    if len(p) == 0:
-        return np.zeros((num_points, 3), np.float32), np.zeros((num_points, 3), np.uint8)
-    idx = rng.choice(len(p), size=num_points, replace=len(p) < num_points)
-    return p[idx].astype(np.float32), c[idx]
 
 
 class TaskEnv(gym.Env):
@@ -128,7 +86,7 @@ class TaskEnv(gym.Env):
         self.render_mode = render_mode
         if obs_mode != "state" or render_mode is not None:
             self.task.render(cameras[:1] if cameras else ["front"], self.image_size)  # clear error without EGL now
-        self._cloud_rng = np.random.default_rng(0)
+        self._cloud_seed = 0
 
         n_tasks = max(len(task_registry.names()), self.task.task_id + 1)
         # Finite bounds: positions within +-POSITION_LIMIT m, unit rotation entries, sizes <= 2 m,
@@ -175,7 +133,7 @@ class TaskEnv(gym.Env):
             raise ValueError(f"options: unknown keys {sorted(unknown)} (supported: 'variation')")
         task_seed = int(seed) if seed is not None else int(self.np_random.integers(2 ** 31))
         self.task.reset(task_seed, variation=options.get("variation"))
-        self._cloud_rng = np.random.default_rng([task_seed, 1])
+        self._cloud_seed = task_seed * 1000  # resampling seeds: deterministic per episode and step
         return self._obs(), {"success": bool(self.task.success()), "instruction": self.task.instruction,
                              "task_seed": task_seed, "variation": int(self.task.variation), "arm": self.task.arm}
 
@@ -209,11 +167,11 @@ class TaskEnv(gym.Env):
                 depth = np.nan_to_num(images[f"{c}_depth"], nan=DEPTH_LIMIT, posinf=DEPTH_LIMIT)
                 obs[f"{c}_depth"] = np.clip(depth, 0.0, DEPTH_LIMIT).astype(np.float32)
         elif self.obs_mode == "pointcloud":
-            images = self.task.render(self.cameras, self.image_size, points=True)
-            pts, cols = fuse_point_clouds([images[f"{c}_points"] for c in self.cameras],
-                                          [images[f"{c}_rgb"] for c in self.cameras], num_points=self.num_points,
-                                          voxel_size=self.voxel_size, rng=self._cloud_rng)
-            obs["points"], obs["point_colors"] = pts, cols
+            pts, cols = self.task.point_cloud(self.cameras, self.image_size, crop_min=WORKSPACE[:, 0],
+                                              crop_max=WORKSPACE[:, 1], voxel_size=self.voxel_size,
+                                              num_points=self.num_points, seed=self._cloud_seed)
+            self._cloud_seed += 1
+            obs["points"], obs["point_colors"] = pts.astype(np.float32), cols
         return obs
 
 

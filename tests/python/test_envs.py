@@ -62,26 +62,64 @@ def test_register_envs_gymnasium_make(point_task):
     env.close()
 
 
-def test_fuse_point_clouds(rng):
-    inside = rng.uniform([0.2, -0.3, 0.0], [0.6, 0.3, 0.3], (2000, 3))
-    outside = rng.uniform([2.0, 2.0, 2.0], [3.0, 3.0, 3.0], (500, 3))
-    cam_a = np.concatenate([inside[:1000], outside]).reshape(50, 30, 3)
-    cam_b = np.concatenate([inside[1000:], np.full((500, 3), np.nan)]).reshape(50, 30, 3)
-    col_a = np.full((50, 30, 3), 10, np.uint8)
-    col_b = np.full((50, 30, 3), 200, np.uint8)
-    pts, cols = envs.fuse_point_clouds([cam_a, cam_b], [col_a, col_b], num_points=512, voxel_size=0.0,
-                                       rng=np.random.default_rng(0))
-    assert pts.shape == (512, 3) and pts.dtype == np.float32 and cols.shape == (512, 3)
+def _quiet_check_env(env):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        warnings.filterwarnings("ignore", message=".*symmetric and normalized space")
+        check_env(env, skip_render_check=True)
+
+
+@pytest.mark.parametrize("name", ["push_button", "dual_push_buttons"])
+def test_task_env_passes_check_env(name):
+    _quiet_check_env(envs.make_env(name))
+
+
+def test_task_env_expert_episode_and_info():
+    env = envs.make_env("pick_and_lift_block", arm="right")
+    obs, info = env.reset(seed=5)
+    assert obs["object_slots"].shape == (tasks.NUM_SLOTS, tasks.SLOT_FEATURES)
+    assert info["arm"] == "right" and not info["success"]
+    steps = 0
+    for step in env.task.expert():
+        obs, reward, terminated, truncated, info = env.step(step.action)
+        steps += 1
+        assert {"reached", "duration", "arm_contacts", "peak_force"} <= set(info["report"])
+    assert terminated and reward == 1.0 and info["success"] and not truncated
+    assert steps == env.task.num_steps
+
+
+def _egl_reason():
+    try:
+        from energyaction import render
+    except ImportError as e:
+        return f"energyaction.render unavailable: {e}"
+    return render.egl_unavailable_reason()
+
+
+needs_egl = pytest.mark.skipif(_egl_reason() is not None, reason=f"needs EGL cameras: {_egl_reason()}")
+
+
+@needs_egl
+def test_rgbd_env():
+    env = envs.make_env("push_button", obs_mode="rgbd", cameras=["front", "wrist_left"], image_size=64)
+    obs, _ = env.reset(seed=1)
+    assert obs["front_rgb"].shape == (64, 64, 3) and obs["front_rgb"].dtype == np.uint8
+    assert obs["wrist_left_depth"].shape == (64, 64) and obs["front_depth"].max() > 0
+    assert obs in env.observation_space
+    assert obs["front_rgb"].std() > 0  # not blank
+
+
+@needs_egl
+def test_pointcloud_env_is_cropped_and_fixed_size():
+    env = envs.make_env("push_box", obs_mode="pointcloud", image_size=64, num_points=1024)
+    obs, _ = env.reset(seed=2)
+    pts = obs["points"]
+    assert pts.shape == (1024, 3) and obs["point_colors"].shape == (1024, 3)
     ws = envs.WORKSPACE
-    assert np.all((pts >= ws[:, 0]) & (pts <= ws[:, 1]))
-    assert set(np.unique(cols)) == {10, 200}
-    assert len(np.unique(pts, axis=0)) == 512  # enough points: sampled without replacement
-    # Voxel downsampling keeps one point per voxel.
-    dense = np.repeat(inside[:10], 50, axis=0)
-    pts, _ = envs.fuse_point_clouds([dense], [np.zeros_like(dense, np.uint8)], num_points=10, voxel_size=0.001,
-                                    rng=np.random.default_rng(0))
-    assert len(np.unique(pts, axis=0)) == 10
-    empty, _ = envs.fuse_point_clouds([outside], [np.zeros((500, 3), np.uint8)], num_points=8)
-    assert np.all(empty == 0)
-    with pytest.raises(ValueError, match="colors"):
-        envs.fuse_point_clouds([inside], [], num_points=4)
+    assert np.all((pts >= ws[:, 0] - 1e-6) & (pts <= ws[:, 1] + 1e-6))
+    # the box is seen: some points lie on its top face
+    box = env.task.position(env.task.box)
+    near = np.linalg.norm(pts[:, :2] - box[:2], axis=1) < 0.03
+    assert near.any() and np.abs(pts[near, 2] - 2 * box[2]).min() < 0.01
+    obs2, _ = env.reset(seed=2)
+    np.testing.assert_array_equal(obs2["points"], pts)

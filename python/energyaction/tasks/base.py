@@ -222,9 +222,14 @@ class Task(abc.ABC):
         """Whether the task is solved in the current state."""
         return bool(self._success())
 
-    def render(self, cameras: Sequence[str], size: int = 128, *, points: bool = False) -> Dict[str, np.ndarray]:
-        """Camera images ``{"<camera>_rgb": (H,W,3) uint8, "<camera>_depth": (H,W) float32 m}``, plus
-        ``"<camera>_points"`` (H,W,3) float64 world-frame points (NaN where no depth) if ``points``."""
+    def render(self, cameras: Sequence[str], size: int = 128) -> Dict[str, np.ndarray]:
+        """Camera images ``{"<camera>_rgb": (H,W,3) uint8, "<camera>_depth": (H,W) float32 m}``
+        (tasks without cameras raise ValueError)."""
+        raise ValueError(f"cameras: task {self.name!r} has no cameras")
+
+    def point_cloud(self, cameras: Sequence[str], size: int = 128, *, crop_min=None, crop_max=None,
+                    voxel_size: float = 0.0, num_points: int = 0, seed: int = 0):
+        """Fused world-frame point cloud of ``cameras``: (points (N, 3), colors (N, 3) uint8)."""
         raise ValueError(f"cameras: task {self.name!r} has no cameras")
 
     # ------------------------------------------------------------------ helpers for subclasses

@@ -245,30 +245,36 @@ class SimTask(Task):
                 "arm_contacts": int(r.arm_arm_contact_events), "arm_contact_steps": int(r.arm_arm_contact_steps),
                 "peak_arm_force": float(r.peak_arm_arm_force), "peak_force": float(r.peak_contact_force)}
 
-    def render(self, cameras: Sequence[str], size: int = 128, *, points: bool = False) -> Dict[str, np.ndarray]:
-        if not self._sim_has_cameras():
-            raise ValueError("cameras: this build of energyaction has no cameras (built without EGL or the "
-                             "scene has no camera support)")
+    def render(self, cameras: Sequence[str], size: int = 128) -> Dict[str, np.ndarray]:
+        """Images of the named cameras (``energyaction.render`` over the scene's camera rig):
+        ``{"<camera>_rgb": (size, size, 3) uint8, "<camera>_depth": (size, size) float32 m (0 = nothing)}``.
+        Raises ValueError for unknown cameras and RuntimeError without EGL."""
+        images = self._camera_images(cameras, size)
+        out = {}
+        for cam, im in images.items():
+            out[f"{cam}_rgb"] = np.asarray(im.rgb, dtype=np.uint8)
+            out[f"{cam}_depth"] = np.asarray(im.depth, dtype=np.float32)
+        return out
+
+    def point_cloud(self, cameras: Sequence[str], size: int = 128, *, crop_min=None, crop_max=None,
+                    voxel_size: float = 0.0, num_points: int = 0, seed: int = 0):
+        """World-frame point cloud fused over ``cameras`` (``energyaction.render.fused_point_cloud``:
+        crop to [crop_min, crop_max] m, voxel downsampling, seeded resampling to ``num_points``).
+        Returns (points (N, 3) float64 m, colors (N, 3) uint8)."""
+        from .. import render
+        images = self._camera_images(cameras, size)
+        cloud = render.fused_point_cloud(list(images.values()), crop_min=crop_min, crop_max=crop_max,
+                                         voxel_size=voxel_size, num_points=num_points, seed=seed)
+        return np.asarray(cloud.points), np.asarray(cloud.colors, dtype=np.uint8)
+
+    def _camera_images(self, cameras: Sequence[str], size: int):
+        cameras = [cameras] if isinstance(cameras, str) else list(cameras)
         unknown = [c for c in cameras if c not in CAMERAS]
         if unknown:
             raise ValueError(f"cameras: unknown camera(s) {unknown}; valid: {', '.join(CAMERAS)}")
-        return self._render(list(cameras), int(size), points)
-
-    def _sim_has_cameras(self) -> bool:
-        from .. import with_egl
-        return bool(with_egl) and hasattr(self._sim, "CameraSet")
-
-    def _render(self, cameras: List[str], size: int, points: bool) -> Dict[str, np.ndarray]:
-        if self._renderer is None or self._renderer.size != size:
-            self._renderer = self._sim.CameraSet(self.world, width=size, height=size)
-        images = self._renderer.render(cameras)
-        out = {}
-        for cam in cameras:
-            out[f"{cam}_rgb"] = np.asarray(images[cam]["rgb"], dtype=np.uint8)
-            out[f"{cam}_depth"] = np.asarray(images[cam]["depth"], dtype=np.float32)
-            if points:
-                out[f"{cam}_points"] = np.asarray(images[cam]["points"], dtype=np.float64)
-        return out
+        if int(size) < 16:
+            raise ValueError(f"size: expected >= 16 pixels, got {size}")
+        return self.world.render(cameras, width=int(size), height=int(size), segmentation=False)
 
     # ------------------------------------------------------------------ subclass hooks
     @abc.abstractmethod
