@@ -47,11 +47,19 @@ def _h5py():
 
 # ----------------------------------------------------------------------------- helpers
 
+def _default_mode() -> int:
+    """Permissions of a new regular file under the current umask (mkstemp creates 0600 files)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def atomic_write_text(path: str, text: str) -> None:
     """Write ``text`` to ``path`` atomically (temporary file in the same directory + rename)."""
     directory = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".txt", dir=directory)
     try:
+        os.chmod(tmp, _default_mode())
         with os.fdopen(fd, "w") as f:
             f.write(text)
             f.flush()
@@ -236,6 +244,7 @@ class DemoWriter:
         fd, self._tmp = tempfile.mkstemp(prefix=".tmp-" + os.path.basename(self.path) + "-", suffix=".h5",
                                          dir=directory)
         os.close(fd)
+        os.chmod(self._tmp, _default_mode())
         self._compression = compression
         self._file = h5py.File(self._tmp, "w")
         self._file.attrs["format"] = FORMAT_NAME

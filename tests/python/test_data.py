@@ -87,6 +87,9 @@ def test_no_leftover_on_error_and_overwrite_guard(tmp_path, rng):
         w.add(make_episode(rng, t=2))
     assert DemoReader(str(path)).lengths == [2]
     assert sorted(os.listdir(tmp_path)) == ["d.h5"]
+    mask = os.umask(0)
+    os.umask(mask)
+    assert os.stat(path).st_mode & 0o777 == 0o666 & ~mask  # not mkstemp's private 0600
 
 
 def test_writer_validates_episodes(tmp_path, rng):
