@@ -5,28 +5,28 @@
   <material name="door"><color rgba="0.85 0.87 0.9 1"/></material>
   <material name="handle"><color rgba="0.25 0.25 0.27 1"/></material>
   <link name="body">
-    <inertial><origin xyz="0 0 0.21" rpy="0 0 0"/><mass value="10"/><inertia ixx="0.222" ixy="0" ixz="0" iyy="0.203333" iyz="0" izz="0.131333"/></inertial>
+    <inertial><origin xyz="0 0 0.3" rpy="0 0 0"/><mass value="10"/><inertia ixx="0.375" ixy="0" ixz="0" iyy="0.356333" iyz="0" izz="0.131333"/></inertial>
     <visual><origin xyz="0 0 0.0075" rpy="0 0 0"/><geometry><box size="0.26 0.3 0.015"/></geometry><material name="white"/></visual>
     <collision><origin xyz="0 0 0.0075" rpy="0 0 0"/><geometry><box size="0.26 0.3 0.015"/></geometry></collision>
-    <visual><origin xyz="0 0 0.4125" rpy="0 0 0"/><geometry><box size="0.26 0.3 0.015"/></geometry><material name="white"/></visual>
-    <collision><origin xyz="0 0 0.4125" rpy="0 0 0"/><geometry><box size="0.26 0.3 0.015"/></geometry></collision>
-    <visual><origin xyz="0 -0.1425 0.21" rpy="0 0 0"/><geometry><box size="0.26 0.015 0.42"/></geometry><material name="white"/></visual>
-    <collision><origin xyz="0 -0.1425 0.21" rpy="0 0 0"/><geometry><box size="0.26 0.015 0.42"/></geometry></collision>
-    <visual><origin xyz="0 0.1425 0.21" rpy="0 0 0"/><geometry><box size="0.26 0.015 0.42"/></geometry><material name="white"/></visual>
-    <collision><origin xyz="0 0.1425 0.21" rpy="0 0 0"/><geometry><box size="0.26 0.015 0.42"/></geometry></collision>
-    <visual><origin xyz="0.1225 0 0.21" rpy="0 0 0"/><geometry><box size="0.015 0.3 0.42"/></geometry><material name="white"/></visual>
-    <collision><origin xyz="0.1225 0 0.21" rpy="0 0 0"/><geometry><box size="0.015 0.3 0.42"/></geometry></collision>
+    <visual><origin xyz="0 0 0.5925" rpy="0 0 0"/><geometry><box size="0.26 0.3 0.015"/></geometry><material name="white"/></visual>
+    <collision><origin xyz="0 0 0.5925" rpy="0 0 0"/><geometry><box size="0.26 0.3 0.015"/></geometry></collision>
+    <visual><origin xyz="0 -0.1425 0.3" rpy="0 0 0"/><geometry><box size="0.26 0.015 0.6"/></geometry><material name="white"/></visual>
+    <collision><origin xyz="0 -0.1425 0.3" rpy="0 0 0"/><geometry><box size="0.26 0.015 0.6"/></geometry></collision>
+    <visual><origin xyz="0 0.1425 0.3" rpy="0 0 0"/><geometry><box size="0.26 0.015 0.6"/></geometry><material name="white"/></visual>
+    <collision><origin xyz="0 0.1425 0.3" rpy="0 0 0"/><geometry><box size="0.26 0.015 0.6"/></geometry></collision>
+    <visual><origin xyz="0.1225 0 0.3" rpy="0 0 0"/><geometry><box size="0.015 0.3 0.6"/></geometry><material name="white"/></visual>
+    <collision><origin xyz="0.1225 0 0.3" rpy="0 0 0"/><geometry><box size="0.015 0.3 0.6"/></geometry></collision>
   </link>
   <link name="door">
-    <inertial><origin xyz="-0.01 -0.15 0.21" rpy="0 0 0"/><mass value="1"/><inertia ixx="0.0222" ixy="0" ixz="0" iyy="0.0147333" iyz="0" izz="0.00753333"/></inertial>
-    <visual><origin xyz="-0.01 -0.15 0.21" rpy="0 0 0"/><geometry><box size="0.02 0.3 0.416"/></geometry><material name="door"/></visual>
-    <collision><origin xyz="-0.01 -0.15 0.21" rpy="0 0 0"/><geometry><box size="0.02 0.3 0.416"/></geometry></collision>
-    <visual><origin xyz="-0.052 -0.21 0.21" rpy="0 0 0"/><geometry><box size="0.016 0.12 0.016"/></geometry><material name="handle"/></visual>
-    <collision><origin xyz="-0.052 -0.21 0.21" rpy="0 0 0"/><geometry><box size="0.016 0.12 0.016"/></geometry></collision>
-    <visual><origin xyz="-0.04 -0.264 0.21" rpy="0 0 0"/><geometry><box size="0.04 0.012 0.012"/></geometry><material name="handle"/></visual>
-    <collision><origin xyz="-0.04 -0.264 0.21" rpy="0 0 0"/><geometry><box size="0.04 0.012 0.012"/></geometry></collision>
-    <visual><origin xyz="-0.04 -0.156 0.21" rpy="0 0 0"/><geometry><box size="0.04 0.012 0.012"/></geometry><material name="handle"/></visual>
-    <collision><origin xyz="-0.04 -0.156 0.21" rpy="0 0 0"/><geometry><box size="0.04 0.012 0.012"/></geometry></collision>
+    <inertial><origin xyz="-0.01 -0.15 0.3" rpy="0 0 0"/><mass value="1"/><inertia ixx="0.0375" ixy="0" ixz="0" iyy="0.0300333" iyz="0" izz="0.00753333"/></inertial>
+    <visual><origin xyz="-0.01 -0.15 0.3" rpy="0 0 0"/><geometry><box size="0.02 0.3 0.596"/></geometry><material name="door"/></visual>
+    <collision><origin xyz="-0.01 -0.15 0.3" rpy="0 0 0"/><geometry><box size="0.02 0.3 0.596"/></geometry></collision>
+    <visual><origin xyz="-0.052 -0.21 0.3" rpy="0 0 0"/><geometry><box size="0.016 0.12 0.016"/></geometry><material name="handle"/></visual>
+    <collision><origin xyz="-0.052 -0.21 0.3" rpy="0 0 0"/><geometry><box size="0.016 0.12 0.016"/></geometry></collision>
+    <visual><origin xyz="-0.04 -0.264 0.3" rpy="0 0 0"/><geometry><box size="0.04 0.012 0.012"/></geometry><material name="handle"/></visual>
+    <collision><origin xyz="-0.04 -0.264 0.3" rpy="0 0 0"/><geometry><box size="0.04 0.012 0.012"/></geometry></collision>
+    <visual><origin xyz="-0.04 -0.156 0.3" rpy="0 0 0"/><geometry><box size="0.04 0.012 0.012"/></geometry><material name="handle"/></visual>
+    <collision><origin xyz="-0.04 -0.156 0.3" rpy="0 0 0"/><geometry><box size="0.04 0.012 0.012"/></geometry></collision>
     <contact><lateral_friction value="1"/><spinning_friction value="0.01"/></contact>
   </link>
   <joint name="hinge" type="revolute">

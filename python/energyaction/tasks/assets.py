@@ -133,7 +133,7 @@ GRIP = {"lateral_friction": 1.0, "spinning_friction": 0.01}
 BUTTON = dict(base=(0.08, 0.08, 0.03), cap_radius=0.025, cap_height=0.02, travel=0.012, pressed=0.007)
 CABINET = dict(width=0.32, depth=0.3, wall=0.012, drawer_height=0.1, drawers=3, travel=0.22, base=0.08,
                handle_length=0.07, handle_thickness=0.016, handle_standoff=0.04)
-FRIDGE = dict(width=0.3, depth=0.26, height=0.42, wall=0.015, door_thickness=0.02,
+FRIDGE = dict(width=0.3, depth=0.26, height=0.6, wall=0.015, door_thickness=0.02,
               handle_offset=0.09, handle_length=0.12, handle_thickness=0.016, handle_standoff=0.04)
 OVEN = dict(width=0.5, depth=0.32, height=0.24, wall=0.015, base=0.1, rail_height=0.05, door_thickness=0.015,
             handle_length=0.3, handle_thickness=0.016, handle_standoff=0.035)

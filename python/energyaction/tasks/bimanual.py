@@ -572,6 +572,7 @@ class CoordinatedPutItemInDrawer(BimanualTask):
         return f"put the item in the {self.variations[self.variation]} drawer"
 
 
+@register
 class CoordinatedPutBottleInFridge(BimanualTask):
     """The left arm swings the fridge door open by its handle and lets go; the right arm picks up the
     bottle with a side grasp and puts it inside; both grippers end empty (RLBench2
@@ -579,7 +580,7 @@ class CoordinatedPutBottleInFridge(BimanualTask):
 
     name = "coordinated_put_bottle_in_fridge"
     variations = ("bottle",)
-    open_angle = np.radians(80)
+    open_angle = np.radians(85)
     arc_steps = 5
     max_keyposes = 18
 
@@ -612,7 +613,7 @@ class CoordinatedPutBottleInFridge(BimanualTask):
         d = FRIDGE
         p = self.position(self.bottle)
         return bool(self.front + 0.03 < p[0] < self.front + d["depth"] - d["wall"]
-                    and abs(p[1] - self.center_y) < d["width"] / 2 - d["wall"] and p[2] < 0.1)
+                    and abs(p[1] - self.center_y) < d["width"] / 2 - d["wall"] and p[2] < 0.05)
 
     def _slots(self):
         d = FRIDGE
@@ -649,22 +650,27 @@ class CoordinatedPutBottleInFridge(BimanualTask):
         p_last, q_last = arc[-1]
         yield self.both(keypose(p_last, q_last, 1.0), None, label="release door")
         back = p_last - 0.08 * approach_axis(q_last)
-        yield self.both(keypose(back, q_last, 1.0), None, cartesian=True, label="step back")
+        yield self.both(keypose(back, q_last, 1.0), None, label="step back")
         yield self.both(keypose([0.3, 0.45, 0.4], down(0.0), 1.0), None, label="left out of the way")
-        # 2. right arm: side-grasp the bottle, carry it into the fridge, put it down, retreat.
+        # 2. right arm: grasp the bottle by the neck from above (fingers closing along x keep the
+        #    hand narrow in y), carry it into the fridge, put it down, lift clear of the neck, retreat.
         b = self.position(self.bottle)
-        grasp = np.array([b[0], b[1], 0.07])
-        inside = np.array([self.front + 0.1, self.center_y - 0.07, FRIDGE["wall"] + 0.07 + 0.004])
-        before = inside + [-0.2, 0, 0.01]
-        qb = self.orient("right", [grasp - [0.1, 0, 0], grasp, grasp + [0, 0, 0.03], before, inside],
-                         self.side_grasps(0.0, pitches=(0.0, 0.2, 0.4)))
-        yield self.both(None, keypose(grasp - [0.1, 0, 0], qb, 1.0), label="before bottle")
-        yield self.both(None, keypose(grasp, qb, 0.0), cartesian=True, label="grasp bottle")
-        yield self.both(None, keypose(grasp + [0, 0, 0.03], qb, 0.0), cartesian=True, label="lift bottle")
+        neck = BOTTLE["height"] + BOTTLE["neck_height"] / 2
+        grasp = b + [0, 0, neck]
+        carry = 0.1
+        inside = np.array([self.front + 0.08, self.center_y, FRIDGE["wall"] + neck + 0.004])
+        before = inside + [-0.22, 0, carry]
+        clear = inside + [0, 0, 0.06]
+        qb = self.orient("right", [grasp + [0, 0, 0.1], grasp, grasp + [0, 0, carry], before, inside + [0, 0, carry],
+                                   inside, clear, clear - [0.22, 0, 0]], [down(np.pi / 2)])
+        yield self.both(None, keypose(grasp + [0, 0, 0.1], qb, 1.0), label="above bottle")
+        yield self.both(None, keypose(grasp, qb, 0.0), cartesian=True, label="grasp neck")
+        yield self.both(None, keypose(grasp + [0, 0, carry], qb, 0.0), cartesian=True, label="lift bottle")
         yield self.both(None, keypose(before, qb, 0.0), label="bottle before fridge")
-        yield self.both(None, keypose(inside + [0, 0, 0.01], qb, 0.0), cartesian=True, label="insert bottle")
+        yield self.both(None, keypose(inside + [0, 0, carry], qb, 0.0), cartesian=True, label="insert bottle")
         yield self.both(None, keypose(inside, qb, 1.0), cartesian=True, label="put down, release")
-        yield self.both(None, keypose(inside - [0.22, 0, 0], qb, 1.0), cartesian=True, label="right retreats")
+        yield self.both(None, keypose(clear, qb, 1.0), cartesian=True, label="lift clear of the neck")
+        yield self.both(None, keypose(clear - [0.22, 0, 0], qb, 1.0), cartesian=True, label="right retreats")
 
     def _success(self):
         empty = all(self.bottle not in self.touching(a) and self.fridge not in self.touching(a) for a in ARMS)

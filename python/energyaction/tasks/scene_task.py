@@ -59,7 +59,9 @@ class SimTask(Task):
         self._sim = sim
         self.world = sim.DualPandaScene(grasp_assist=bool(grasp_assist))
         self.scene = self.world.scene
-        self._renderer = None
+        from ..kinematics import HOME_Q
+        self._executor_ik = dict(num_restarts=8, position_tolerance=1e-4, orientation_tolerance=1e-3,
+                                 max_iterations=300, rest_pose=HOME_Q)
         self._create()
         self._home = self.world.snapshot()
         super().__init__(seed, arm=arm, variation=variation)
@@ -135,10 +137,12 @@ class SimTask(Task):
         """Joint travel (rad, L2) of ``arm`` through ``poses`` ((position (3,), quaternion (4,)) in
         order, each IK warm-started at the previous solution, the first at ``reference_q`` (default
         the current joints)); inf if any pose is unreachable, folds the arm into the table or
-        touches the scene with a link other than the fingers. A solution that needed random IK
-        restarts (a jump to another arm configuration, as the executor would make) costs 2 rad extra;
-        with ``continuous_after_first`` such a jump after the first pose makes the path infeasible
-        (for motions that must keep the arm's configuration, e.g. while holding a door)."""
+        touches the scene with a link other than the fingers. The IK settings are the executor's
+        (same tolerances, restarts, null-space pull towards home), so the solutions are the ones the
+        executor will move to. A solution that needed random IK restarts (a jump to another arm
+        configuration) costs 2 rad extra; with ``continuous_after_first`` such a jump, or any joint
+        moving more than 1 rad, after the first pose makes the path infeasible (for motions that must
+        keep the arm's configuration, e.g. while holding a door)."""
         a = self.world.arm(arm)
         q = a.joint_positions() if reference_q is None else np.asarray(reference_q, dtype=float)
         cost = 0.0
@@ -146,11 +150,10 @@ class SimTask(Task):
             target = np.eye(4)
             target[:3, :3] = quat_to_matrix(quat)
             target[:3, 3] = position
-            r = a.chain.ik(target, q, num_restarts=8, position_tolerance=1e-4, orientation_tolerance=1e-3,
-                           max_iterations=300)
+            r = a.chain.ik(target, q, **self._executor_ik)
             if not (r.converged and self._clear_of_table(a, r.q) and not self._collides(arm, r.q)):
                 return np.inf
-            if r.restarts > 0 and continuous_after_first and k > 0:
+            if continuous_after_first and k > 0 and (r.restarts > 0 or np.abs(r.q - q).max() > 1.0):
                 return np.inf
             cost += float(np.linalg.norm(r.q - q)) + (2.0 if r.restarts > 0 else 0.0)
             q = r.q
