@@ -3,11 +3,11 @@
 <robot name="dustpan">
   <material name="dustpan"><color rgba="0.15 0.35 0.75 1"/></material>
   <link name="pan">
-    <inertial><origin xyz="0 0 0.01" rpy="0 0 0"/><mass value="0.5"/><inertia ixx="0.00177083" ixy="0" ixz="0" iyy="0.000920833" iyz="0" izz="0.00248333"/></inertial>
+    <inertial><origin xyz="0 0 0.01" rpy="0 0 0"/><mass value="1"/><inertia ixx="0.00354167" ixy="0" ixz="0" iyy="0.00184167" iyz="0" izz="0.00496667"/></inertial>
     <visual><origin xyz="0 0 0.0015" rpy="0 0 0"/><geometry><box size="0.14 0.2 0.003"/></geometry><material name="dustpan"/></visual>
     <collision><origin xyz="0 0 0.0015" rpy="0 0 0"/><geometry><box size="0.14 0.2 0.003"/></geometry></collision>
-    <visual><origin xyz="-0.085 0 0.0015" rpy="0 0.0996687 0"/><geometry><box size="0.0301496 0.2 0.002"/></geometry><material name="dustpan"/></visual>
-    <collision><origin xyz="-0.085 0 0.0015" rpy="0 0.0996687 0"/><geometry><box size="0.0301496 0.2 0.002"/></geometry></collision>
+    <visual><origin xyz="-0.085 0 0.002" rpy="0 -0.0996687 0"/><geometry><box size="0.0301496 0.2 0.001"/></geometry><material name="dustpan"/></visual>
+    <collision><origin xyz="-0.085 0 0.002" rpy="0 -0.0996687 0"/><geometry><box size="0.0301496 0.2 0.001"/></geometry></collision>
     <visual><origin xyz="0.067 0 0.025" rpy="0 0 0"/><geometry><box size="0.006 0.2 0.05"/></geometry><material name="dustpan"/></visual>
     <collision><origin xyz="0.067 0 0.025" rpy="0 0 0"/><geometry><box size="0.006 0.2 0.05"/></geometry></collision>
     <visual><origin xyz="0 -0.097 0.025" rpy="0 0 0"/><geometry><box size="0.14 0.006 0.05"/></geometry><material name="dustpan"/></visual>

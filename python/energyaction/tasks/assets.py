@@ -142,7 +142,7 @@ OVEN_TRAY = dict(width=0.44, depth=0.22, plate=0.008, handle_length=0.05, handle
 LAPTOP = dict(width=0.3, depth=0.22, half=0.014, pedestal=(0.12, 0.12, 0.05), mass=0.6)
 TRAY = dict(width=0.36, depth=0.2, plate=0.008, rim_height=0.035, rim=0.01, mass=0.35)
 DUSTPAN = dict(width=0.2, depth=0.14, floor=0.003, wall=0.006, wall_height=0.05, ramp=0.03, handle=(0.012, 0.11),
-               mass=0.5)
+               mass=1.0)
 BROOM = dict(handle_radius=0.012, handle_length=0.22, head=(0.035, 0.16, 0.03), mass=0.15)
 BOTTLE = dict(radius=0.03, height=0.14, neck_radius=0.012, neck_height=0.05, mass=0.2)
 # No joint damping on the rope: the scene applies URDF damping explicitly, which is unstable for links
@@ -366,8 +366,9 @@ def dustpan_urdf() -> str:
     u.shape(pan, "box", (dep, w, f), (0, 0, f / 2), material=blue)
     ramp_len = d["ramp"]
     angle = math.atan2(f, ramp_len)
-    u.shape(pan, "box", (ramp_len / math.cos(angle), w, 0.002), (-dep / 2 - ramp_len / 2, 0, f / 2), (0, angle, 0),
-            material=blue)
+    # 1 mm plate tilted from the table (its lower edge rests on it) up to the floor's front edge
+    u.shape(pan, "box", (ramp_len / math.cos(angle), w, 0.001), (-dep / 2 - ramp_len / 2, 0, f / 2 + 0.0005),
+            (0, -angle, 0), material=blue)
     u.shape(pan, "box", (wt, w, wh), (dep / 2 - wt / 2, 0, wh / 2), material=blue)
     for s in (-1, 1):
         u.shape(pan, "box", (dep, wt, wh), (0, s * (w - wt) / 2, wh / 2), material=blue)

@@ -10,7 +10,7 @@ from typing import List
 import numpy as np
 
 from . import register
-from .assets import BUTTON, CABINET, TRAY
+from .assets import BROOM, BUTTON, CABINET, DUSTPAN, TRAY
 from .geometry import quat_from_axis_angle, quat_multiply, quat_to_matrix, yaw_of
 from .poses import closest_symmetric, down, horizontal, keypose
 from .scene_task import Body, SimTask
@@ -622,3 +622,116 @@ class PutItemInDrawer(OpenDrawer):
 
     def _instruction(self):
         return f"put the item in the {self.variations[self.variation]} drawer"
+
+
+class _Sweep:
+    """Shared geometry of the sweeping tasks: broom (handle along its x, head at +x), dustpan open
+    towards its -x, five dirt cubes."""
+
+    dirt_size = 0.015
+    num_dirt = 5
+
+    def create_sweep_bodies(self):
+        self.broom = self.add_asset("broom.urdf", HIDDEN, name="broom")
+        self.dustpan = self.add_asset("dustpan.urdf", HIDDEN, name="dustpan")
+        self.dirt = [self.add_box((self.dirt_size,) * 3, HIDDEN, mass=0.004, friction=0.4, rgba=(0.35, 0.25, 0.15, 1.0),
+                                  name=f"dirt_{k}") for k in range(self.num_dirt)]
+
+    def place_dirt(self, rng, center, direction):
+        """Scatter the dirt in a 6 x 10 cm patch centred at ``center`` (world xy); ``direction`` = the
+        sweep direction (unit xy): the patch is 6 cm deep along it."""
+        d = np.append(direction, 0.0)
+        lateral = np.array([-d[1], d[0], 0.0])
+        cells = [(i, j) for i in range(2) for j in range(4)]
+        for k, idx in enumerate(rng.permutation(len(cells))[:self.num_dirt]):
+            i, j = cells[idx]
+            along = -0.015 + 0.03 * i + rng.uniform(-0.005, 0.005)
+            across = -0.0375 + 0.025 * j + rng.uniform(-0.004, 0.004)
+            p = np.append(center, 0.0) + along * d + across * lateral + [0, 0, self.dirt_size / 2]
+            self.set_pose(self.dirt[k], p, _yaw_quat(rng.uniform(-np.pi, np.pi)))
+
+    def dirt_in_pan(self) -> List[bool]:
+        d = DUSTPAN
+        p, q = self.pose(self.dustpan)
+        R = quat_to_matrix(q)
+        out = []
+        for b in self.dirt:
+            local = R.T @ (self.position(b) - p)
+            out.append(bool(-d["depth"] / 2 < local[0] < d["depth"] / 2 - d["wall"]
+                            and abs(local[1]) < d["width"] / 2 - d["wall"] and local[2] < 0.03))
+        return out
+
+    def sweep_slots(self):
+        d, b = DUSTPAN, BROOM
+        return ([Body(self.broom, "broom", (b["handle_length"] + b["head"][0], b["head"][1], b["head"][2])),
+                 Body(self.dustpan, "dustpan", (d["depth"], d["width"], d["wall_height"]))]
+                + [Body(k, "dirt", (self.dirt_size,) * 3) for k in self.dirt])
+
+    def sweep_steps(self, arm, compose):
+        """Keyposes of ``arm``: pick the broom by the middle of its handle, put its head behind the
+        dirt, push the dirt into the dustpan, lift the broom. ``compose(arm_pose)`` -> ExpertStep args."""
+        b = BROOM
+        p, q = self.pose(self.broom)
+        R = quat_to_matrix(q)
+        axis = R[:, 0]  # handle -> head
+        yaw = np.arctan2(axis[1], axis[0])
+        grip_z = b["head"][2] / 2 + 0.004
+        grip_along = 0.05  # grasp 5 cm from the handle's middle towards the head (near the centre of mass)
+        grasp = (p + grip_along * axis) * [1, 1, 0] + [0, 0, grip_z]
+        pd, qd = self.pose(self.dustpan)
+        into = quat_to_matrix(qd)[:, 0]  # the pan's +x: from its opening to its back wall
+        dirt = np.array([self.position(k) for k in self.dirt])
+        behind = float(np.min((dirt - pd) @ into)) - 0.03 - b["head"][0] / 2  # head centre before the dirt
+        lateral = float(np.mean((dirt - pd) @ np.array([-into[1], into[0], 0.0])))
+        side = np.array([-into[1], into[0], 0.0])
+        head_start = pd + behind * into + lateral * side
+        head_end = pd + (-DUSTPAN["depth"] / 2 + 0.05 - b["head"][0] / 2) * into
+        sweep_yaw = np.arctan2(into[1], into[0])
+        qg = self.orient(arm, [grasp + [0, 0, 0.1], grasp], [down(yaw)])
+        # the broom turns with the gripper: keep the grasp's relation, turn by the sweep heading error
+        q_sweep = quat_multiply(quat_from_axis_angle([0, 0, 1], sweep_yaw - yaw), qg)
+        reach = (b["handle_length"] / 2 + b["head"][0] / 2 - grip_along) * np.array([np.cos(sweep_yaw),
+                                                                                      np.sin(sweep_yaw), 0.0])
+        z_sweep = np.array([0, 0, grip_z + 0.007])  # head 7 mm up: clears the pan's ramp and floor
+        start = head_start * [1, 1, 0] - reach + z_sweep
+        end = head_end * [1, 1, 0] - reach + z_sweep
+        yield compose(keypose(grasp + [0, 0, 0.1], qg, 1.0), False, "above broom")
+        yield compose(keypose(grasp, qg, 0.0), True, "grasp broom")
+        yield compose(keypose(grasp + [0, 0, 0.05], qg, 0.0), True, "lift broom")
+        yield compose(keypose(start + [0, 0, 0.05], q_sweep, 0.0), False, "broom above the dirt")
+        yield compose(keypose(start, q_sweep, 0.0), True, "lower broom")
+        yield compose(keypose(end, q_sweep, 0.0), True, "sweep")
+        yield compose(keypose(end + [0, 0, 0.08], q_sweep, 0.0), True, "lift broom")
+
+
+@register
+class SweepToDustpan(_Sweep, UnimanualTask):
+    """Pick up the broom and sweep the five dirt pieces into the dustpan (RLBench sweep_to_dustpan)."""
+
+    name = "sweep_to_dustpan"
+    variations = ("dirt",)
+    max_keyposes = 10
+
+    def _create(self):
+        self.create_sweep_bodies()
+
+    def _place(self, rng):
+        pan = np.array([rng.uniform(0.64, 0.68), self.lateral(rng, 0.0, 0.1), 0.0])
+        self.set_pose(self.dustpan, pan)
+        self.place_dirt(rng, pan[:2] + [-(DUSTPAN["depth"] / 2 + DUSTPAN["ramp"] + 0.06 + rng.uniform(0.0, 0.03)),
+                                        rng.uniform(-0.02, 0.02)], np.array([1.0, 0.0]))
+        broom_y = pan[1] - self.side() * rng.uniform(0.17, 0.2)
+        self.set_pose(self.broom, [rng.uniform(0.36, 0.4), broom_y, 0.0], _yaw_quat(rng.uniform(-0.2, 0.2)))
+
+    def _slots(self):
+        return self.sweep_slots()
+
+    def _expert(self):
+        yield from self.sweep_steps(self.arm, lambda pose, cart, label: self.step_arm(pose, cartesian=cart,
+                                                                                          label=label))
+
+    def _success(self):
+        return all(self.dirt_in_pan())
+
+    def _instruction(self):
+        return "sweep the dirt into the dustpan"
