@@ -9,13 +9,13 @@ import itertools
 import numpy as np
 
 from . import register
-from .assets import BOTTLE, BUTTON, CABINET, FRIDGE, LAPTOP, OVEN, OVEN_TRAY, ROPE, TRAY
+from .assets import BOTTLE, BUTTON, CABINET, DUSTPAN, FRIDGE, LAPTOP, OVEN, OVEN_TRAY, ROPE, TRAY
 from .base import ARMS
 from .base import ExpertStep
 from .geometry import quat_from_axis_angle, quat_multiply, quat_to_matrix, yaw_of
 from .poses import approach_axis, closest_symmetric, down, horizontal, keypose
 from .scene_task import Body, SimTask, flip_about_approach
-from .unimanual import COLORS, HIDDEN, OpenDrawer, _drawer_interior, _grasp_yaw, _inside_drawer, _yaw_quat
+from .unimanual import COLORS, HIDDEN, OpenDrawer, _Sweep, _drawer_interior, _grasp_yaw, _inside_drawer, _yaw_quat
 
 __all__ = ["DualPushButtons", "CoordinatedLiftBall", "CoordinatedPushBox", "HandoverItemEasy", "HandoverItem"]
 
@@ -736,3 +736,54 @@ class CoordinatedTakeTrayOutOfOven(BimanualTask):
 
     def _instruction(self):
         return "take the tray out of the oven with both arms"
+
+
+@register
+class BimanualSweepToDustpan(_Sweep, BimanualTask):
+    """The left arm holds the dustpan by its handle while the right arm sweeps the five dirt pieces
+    into it with the broom (RLBench2 bimanual_sweep_to_dustpan: all dirt inside the dustpan)."""
+
+    name = "bimanual_sweep_to_dustpan"
+    variations = ("dirt",)
+    max_keyposes = 10
+
+    def _create(self):
+        self.create_sweep_bodies()
+
+    def _place(self, rng):
+        pan = np.array([rng.uniform(0.52, 0.56), rng.uniform(0.07, 0.1), 0.0])
+        self.set_pose(self.dustpan, pan, _yaw_quat(np.pi / 2 + rng.uniform(-0.1, 0.1)))  # open towards -y
+        R = quat_to_matrix(self.pose(self.dustpan)[1])
+        opening = pan + R @ np.array([-(DUSTPAN["depth"] / 2 + DUSTPAN["ramp"] + 0.06 + rng.uniform(0.0, 0.02)),
+                                      rng.uniform(-0.02, 0.02), 0.0])
+        self.place_dirt(rng, opening[:2], (R @ [1.0, 0, 0])[:2])
+        self.set_pose(self.broom, [rng.uniform(0.4, 0.44), rng.uniform(-0.34, -0.3), 0.0],
+                      _yaw_quat(np.pi / 2 + rng.uniform(-0.2, 0.2)))
+
+    def handle_grasp(self) -> np.ndarray:
+        d = DUSTPAN
+        p, q = self.pose(self.dustpan)
+        return p + quat_to_matrix(q) @ np.array([d["depth"] / 2 + d["handle"][1] / 2 - d["wall"], 0.0, d["wall_height"]])
+
+    def _slots(self):
+        return self.sweep_slots()
+
+    def _expert(self):
+        h = self.handle_grasp()
+        yaw_pan = yaw_of(self.pose(self.dustpan)[1])
+        qh = self.orient("left", [h + [0, 0, 0.1], h], [down(yaw_pan)])  # fingers close across the handle
+        hold = keypose(h, qh, 0.0)
+        steps = self.sweep_steps("right", lambda pose, cart, label: (pose, cart, label))
+        # the left arm goes to the handle while the right arm goes above the broom, then both grasp
+        pose, cart, label = next(steps)
+        yield self.both(keypose(h + [0, 0, 0.1], qh, 1.0), pose, cartesian=cart, label=f"above handle / {label}")
+        pose, cart, label = next(steps)
+        yield self.both(hold, pose, cartesian=True, label=f"grasp handle / {label}")
+        for pose, cart, label in steps:
+            yield self.both(hold, pose, cartesian=cart, label=label)
+
+    def _success(self):
+        return all(self.dirt_in_pan())
+
+    def _instruction(self):
+        return "hold the dustpan and sweep the dirt into it"
