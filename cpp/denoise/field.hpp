@@ -17,7 +17,9 @@ struct FieldEval {
 /// x_s = (1-s) eps + s x1. Any kind (flow matching, DDPM/DDIM epsilon models, compositions,
 /// guided fields, Python objects) implements this, so every sampler works on every field.
 /// Implementations must be safe to call concurrently from one thread at a time per instance
-/// (samplers call evaluate() sequentially).
+/// (samplers call evaluate() sequentially). The fields of this project that keep scratch buffers
+/// (policies, EpsilonField, ComposedField) serialise concurrent callers with a per-instance mutex,
+/// so Python threads may share them.
 class Field {
  public:
   virtual ~Field() = default;
@@ -30,9 +32,41 @@ class Field {
   virtual void evaluate(const Eigen::Ref<const RowMatrixXd>& x, double s,
                         const Eigen::Ref<const RowMatrixXd>& cond, bool use_condition,
                         FieldEval& out) const = 0;
+  /// Conditioned and condition-dropped evaluation at the same (x, s), as composition needs it.
+  /// Default: two evaluate() calls; network policies override it with one 2B-row forward pass.
+  virtual void evaluate_pair(const Eigen::Ref<const RowMatrixXd>& x, double s,
+                             const Eigen::Ref<const RowMatrixXd>& cond, FieldEval& conditioned,
+                             FieldEval& unconditioned) const {
+    evaluate(x, s, cond, true, conditioned);
+    evaluate(x, s, cond, false, unconditioned);
+  }
 };
 
 using FieldPtr = std::shared_ptr<const Field>;
+
+/// Throws std::invalid_argument naming `argument` unless s is a finite time in [0, 1].
+inline void require_time(double s, const std::string& argument = "s") {
+  if (!(s >= 0.0 && s <= 1.0)) {
+    std::ostringstream os;
+    os << "expected a finite FM time in [0, 1], got " << s;
+    require(false, argument, os.str());
+  }
+}
+
+/// Throws unless cond is B×cond_dim; a field with cond_dim 0 also accepts an empty (0×0) cond.
+inline void check_condition(const Field& field, Eigen::Index batch, const Eigen::Ref<const RowMatrixXd>& cond,
+                            const std::string& argument = "cond") {
+  if (field.cond_dim() == 0 && cond.size() == 0) return;
+  require_shape(cond, batch, field.cond_dim(), argument);
+}
+
+/// Shape checks every Field::evaluate performs: x B×dim, cond B×cond_dim when use_condition.
+inline void check_evaluate_args(const Field& field, const Eigen::Ref<const RowMatrixXd>& x, double s,
+                                const Eigen::Ref<const RowMatrixXd>& cond, bool use_condition) {
+  require_shape(x, -1, field.dim(), "x");
+  require_time(s);
+  if (use_condition) check_condition(field, x.rows(), cond);
+}
 
 /// Fill x1_hat and eps_hat of `out` from x and out.v (velocity already set).
 inline void complete_from_velocity(const Eigen::Ref<const RowMatrixXd>& x, double s, FieldEval& out) {
