@@ -51,6 +51,11 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", default="runs/demo", help="output directory (default runs/demo)")
     demo.add_argument("--no-plot", action="store_true", help="skip the PNG")
     demo.set_defaults(func=_cmd_demo)
+    from . import collect as collect_mod
+    collect = sub.add_parser("collect", help="expert demonstrations of a task to HDF5 (resumable)",
+                             description=(collect_mod.__doc__ or "").split("\n\n")[0])
+    collect_mod.add_arguments(collect)
+    collect.set_defaults(func=collect_mod.run_from_args)
     _add_learning_commands(sub)
     return parser
 

@@ -268,9 +268,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
 
 
 def run_from_args(args: argparse.Namespace) -> int:
-    result = collect(args.task, args.episodes, args.seed, args.out, cameras=args.cameras, image_size=args.image_size,
-                     arm=args.arm, variation=args.variation, max_attempts=args.max_attempts,
-                     overwrite=args.overwrite, progress=not args.no_progress)
+    """Run a collection from parsed arguments; prints the summary. Exit status 1 when the run cannot
+    finish (too many expert failures: rerun to resume; output exists without --overwrite)."""
+    try:
+        result = collect(args.task, args.episodes, args.seed, args.out, cameras=args.cameras,
+                         image_size=args.image_size, arm=args.arm, variation=args.variation,
+                         max_attempts=args.max_attempts, overwrite=args.overwrite, progress=not args.no_progress)
+    except (RuntimeError, FileExistsError) as error:
+        print(f"energyaction collect: error: {error}", file=sys.stderr)
+        return 1
     print(f"{args.task}: kept {result.episodes} demos of {result.attempts} attempts "
           f"(expert success rate {result.success_rate:.1%}); {result.episodes_per_minute:.1f} episodes/min "
           f"({'cameras ' + ','.join(args.cameras) if args.cameras else 'no cameras'}) -> {result.path}")

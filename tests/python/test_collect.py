@@ -139,3 +139,15 @@ def test_cli_main(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "expert success rate" in text and "episodes/min" in text
     assert len(read_all(out)[0]) == 3
+
+
+def test_energyaction_cli_collect_subcommand(tmp_path, capsys):
+    from energyaction import cli
+    out = tmp_path / "cli2.h5"
+    args = ["collect", "--task", "test_point_reach", "--episodes", "2", "--seed", "4", "--out", str(out), "--no-progress"]
+    assert cli.main(args) == 0
+    assert "kept 2 demos" in capsys.readouterr().out
+    assert cli.main(args) == 1  # exists, no --overwrite
+    assert "exists" in capsys.readouterr().err
+    assert cli.main(["collect", "--task", "nope", "--episodes", "1", "--out", str(tmp_path / "x.h5")]) == 2
+    assert "unknown task" in capsys.readouterr().err

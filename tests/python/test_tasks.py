@@ -110,7 +110,10 @@ def run_expert(task, seed):
 def test_expert_success_rate(name):
     task = task_instance(name)
     t0 = time.perf_counter()
-    outcomes = [run_expert(task, seed)[0] for seed in range(EXPERT_SEEDS)]
+    runs = [run_expert(task, seed) for seed in range(EXPERT_SEEDS)]
+    outcomes = [ok for ok, _ in runs]
+    longest = max(len(reports) for _, reports in runs)
+    assert longest <= task.max_keyposes, f"{name}: expert uses {longest} keyposes > max_keyposes {task.max_keyposes}"
     rate = float(np.mean(outcomes))
     per_episode = (time.perf_counter() - t0) / EXPERT_SEEDS
     failed = [s for s, ok in enumerate(outcomes) if not ok]

@@ -9,6 +9,47 @@
 
 ``task_id`` of a task is its index in ``names()`` (unimanual tasks first, then bimanual, in
 registration order).
+
+Built-in tasks (heights relative to the table top at z = 0; RLBench2 heights are theirs minus
+their table height 0.752 m). Unimanual, either arm (``arm=``), objects in front of that arm:
+
+==============================  ===============================================================
+reach_target                    TCP within 3 cm of a floating target
+push_button                     button cap pressed down > 7 mm (3 colours)
+pick_and_lift_block             block held and > 0.15 m up (3 colours)
+open_drawer / close_drawer      drawer (bottom/middle/top) > 70 % open / < 3 cm open
+push_box                        box centre inside a 12 cm target zone
+pick_up_cup                     the named cup (of two) held and lifted 10 cm
+lift_ball                       small ball held and > 0.15 m up
+slide_block_to_target           block slid sideways onto a 10 cm target
+stack_blocks                    red block resting on the green block, released
+place_item_on_plate             item resting on the plate, released
+take_item_out_of_tray           item on the table outside the tray, released
+put_item_in_drawer              item inside the pre-opened drawer, released
+sweep_to_dustpan                all 5 dirt pieces inside the dustpan (broom held)
+==============================  ===============================================================
+
+Bimanual (RLBench2 analogues):
+
+==================================  ===========================================================
+dual_push_buttons                   the two named buttons (of 3) pressed, one per arm
+coordinated_lift_ball               ball (r 9 cm) squeezed and lifted, centre >= 0.2 m
+coordinated_push_box                long box pushed into the target area by both grippers
+handover_item_easy / handover_item  target bar (of 1 / 5 colours) held by the right gripper only,
+                                    >= 0.05 m above the table
+coordinated_lift_tray               tray and item >= 0.45 m, tray level (< 10 deg), both holding
+bimanual_pick_plate                 plate lifted from its stand, >= 0.25 m
+bimanual_pick_laptop                closed laptop lifted from its stand, lid >= 0.25 m
+coordinated_put_item_in_drawer      left opens the named drawer, right puts the item in; released
+coordinated_put_bottle_in_fridge    left swings the door open, right puts the bottle inside; both
+                                    grippers empty
+bimanual_straighten_rope            rope head and tail each inside its 10 cm zone
+bimanual_sweep_to_dustpan           left holds the dustpan, right sweeps all 5 dirt pieces in
+coordinated_take_tray_out_of_oven   tray pulled out of the (open) oven, both grippers empty
+==================================  ===========================================================
+
+Experts are scripted keypose sequences computed from the state; grasps are physical (friction),
+none uses the scene's grasp assist.
 """
 from __future__ import annotations
 
