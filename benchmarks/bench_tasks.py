@@ -16,8 +16,6 @@ import sys
 import tempfile
 import time
 
-import numpy as np
-
 from energyaction import collect, tasks
 
 

@@ -23,16 +23,16 @@ import os
 import shutil
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
 from .data import DemoReader, DemoWriter, Episode, atomic_write_text
+from .tasks.scene_task import CAMERAS
 
 __all__ = ["CAMERAS", "episode_seed", "record_episode", "collect", "CollectResult", "add_arguments", "main"]
 
-CAMERAS = ("front", "overhead", "wrist_left", "wrist_right", "over_shoulder_left", "over_shoulder_right")
 _PARTS_VERSION = 1
 
 

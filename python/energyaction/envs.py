@@ -13,9 +13,11 @@
 
 Observations (``gymnasium.spaces.Dict``):
 
-- always: ``object_slots`` (S, F) float32, ``object_mask`` (S,) bool, ``proprio`` (2, 16) float32,
-  ``history`` (3, 16) float32 (last three executed keyposes, oldest first), ``task_id`` (Discrete).
-- ``"rgbd"``: ``<camera>_rgb`` (H, W, 3) uint8 and ``<camera>_depth`` (H, W) float32 (m) per camera.
+- always: ``object_slots`` (S, F) float32, ``object_mask`` (S,) int8 0/1 (``MultiBinary``),
+  ``proprio`` (2, 16) float32, ``history`` (3, 16) float32 (last three executed keyposes, oldest
+  first), ``task_id`` (``Discrete``, index into ``energyaction.tasks.names()``).
+- ``"rgbd"``: ``<camera>_rgb`` (H, W, 3) uint8 and ``<camera>_depth`` (H, W) float32 (m, 0 where
+  nothing is seen, clipped to :data:`DEPTH_LIMIT`) per camera.
 - ``"pointcloud"``: ``points`` (N, 3) float32 world-frame points fused over the cameras
   (``energyaction.render.fused_point_cloud``), cropped to :data:`WORKSPACE`, voxel-downsampled
   (``voxel_size``) and resampled to exactly N (seeded by the episode seed and step),
@@ -23,19 +25,19 @@ Observations (``gymnasium.spaces.Dict``):
 """
 from __future__ import annotations
 
-from typing import Dict, Optional, Sequence, Tuple, Union
+from typing import Dict, Optional, Sequence, Union
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
 from . import tasks as task_registry
-from .tasks import ACTION_DIM, HISTORY_LEN, NUM_SLOTS, PROPRIO_DIM, SLOT_FEATURES, Task
+from .tasks import ACTION_DIM, HISTORY_LEN, NUM_SLOTS, SLOT_FEATURES, Task
+from .tasks.scene_task import CAMERAS
 
 __all__ = ["TaskEnv", "make_env", "OBS_MODES", "WORKSPACE", "register_envs"]
 
 OBS_MODES = ("state", "rgbd", "pointcloud")
-CAMERAS = ("front", "overhead", "wrist_left", "wrist_right", "over_shoulder_left", "over_shoulder_right")
 #: Workspace crop (m, world frame): rows x, y, z; columns min, max.
 WORKSPACE = np.array([[-0.1, 1.0], [-0.8, 0.8], [-0.02, 0.8]])
 #: Bound (m) of every position in the observation space (objects that fell off the table included).

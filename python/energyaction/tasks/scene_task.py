@@ -15,6 +15,7 @@ from typing import ClassVar, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from .. import assets as _scene_files
+from .. import render as _render
 from .base import ARMS, ObjectState, Task
 from .geometry import canonical_quat, matrix_to_quat, quat_from_axis_angle, quat_multiply, quat_to_matrix
 from .poses import ARM_Y, horizontal, keypose, side_sign
@@ -27,7 +28,8 @@ def flip_about_approach(quat) -> np.ndarray:
     return canonical_quat(quat_multiply(quat, quat_from_axis_angle([0, 0, 1], np.pi)))
 
 HIDDEN = (0.0, 0.0, -2.0)  # parking spot below the table for bodies until _place moves them
-CAMERAS = ("front", "overhead", "wrist_left", "wrist_right", "over_shoulder_left", "over_shoulder_right")
+#: The six standard cameras of the scene (``energyaction.render.STANDARD_CAMERAS``).
+CAMERAS = tuple(_render.STANDARD_CAMERAS)
 
 
 class Body:

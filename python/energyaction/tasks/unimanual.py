@@ -12,13 +12,12 @@ import numpy as np
 from . import register
 from .assets import BROOM, BUTTON, CABINET, DUSTPAN, TRAY
 from .geometry import quat_from_axis_angle, quat_multiply, quat_to_matrix, yaw_of
-from .poses import closest_symmetric, down, horizontal, keypose
-from .scene_task import Body, SimTask
+from .poses import closest_symmetric, down, keypose
+from .scene_task import HIDDEN, Body, SimTask
 from .base import ExpertStep
 
 COLORS = {"red": (0.85, 0.1, 0.1, 1.0), "green": (0.1, 0.7, 0.2, 1.0), "blue": (0.1, 0.25, 0.85, 1.0),
           "yellow": (0.9, 0.8, 0.1, 1.0), "purple": (0.55, 0.2, 0.7, 1.0)}
-HIDDEN = (0.0, 0.0, -2.0)  # parking spot below the floor for bodies a variation does not use
 
 __all__ = ["ReachTarget", "PushButton", "LiftBlock", "OpenDrawer", "PushBox", "COLORS"]
 
