@@ -123,3 +123,11 @@ def test_pointcloud_env_is_cropped_and_fixed_size():
     assert near.any() and np.abs(pts[near, 2] - 2 * box[2]).min() < 0.01
     obs2, _ = env.reset(seed=2)
     np.testing.assert_array_equal(obs2["points"], pts)
+
+
+@needs_egl
+def test_rgb_array_render_mode():
+    env = envs.make_env("push_button", render_mode="rgb_array", image_size=64)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (64, 64, 3) and frame.dtype == np.uint8 and frame.std() > 0

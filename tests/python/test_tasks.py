@@ -119,3 +119,9 @@ def test_expert_success_rate(name):
     failed = [s for s, ok in enumerate(outcomes) if not ok]
     assert rate >= MIN_SUCCESS, f"{name}: expert success {rate:.0%} < {MIN_SUCCESS:.0%} (failed seeds {failed})"
     assert per_episode < 10.0, f"{name}: {per_episode:.1f} s per episode"
+
+
+def test_grasp_assist_is_off_unless_asked():
+    assert not task_instance("pick_and_lift_block").world.left.grasp_assist
+    assisted = tasks.make("pick_and_lift_block", seed=0, grasp_assist=True)
+    assert assisted.world.left.grasp_assist and assisted.world.right.grasp_assist

@@ -23,6 +23,15 @@ from .poses import ARM_Y, horizontal, keypose, side_sign
 __all__ = ["SimTask", "Body", "flip_about_approach"]
 
 
+def _densify(points: np.ndarray, step: float) -> np.ndarray:
+    """Points along the polyline through ``points`` (N, 3), at most ``step`` m apart (ends kept)."""
+    out = [points[0]]
+    for a, b in zip(points[:-1], points[1:]):
+        n = max(1, int(np.ceil(np.linalg.norm(b - a) / step)))
+        out.extend(a + (b - a) * (k / n) for k in range(1, n + 1))
+    return np.asarray(out)
+
+
 def flip_about_approach(quat) -> np.ndarray:
     """``quat`` turned by pi about its approach (z) axis: the same grasp for a parallel gripper."""
     return canonical_quat(quat_multiply(quat, quat_from_axis_angle([0, 0, 1], np.pi)))
@@ -161,23 +170,30 @@ class SimTask(Task):
             q = r.q
         return cost
 
-    def orient(self, arm: str, positions, quats, *, reference_q=None) -> np.ndarray:
+    def orient(self, arm: str, positions, quats, *, reference_q=None, step: float = 0.01,
+               fallback=()) -> np.ndarray:
         """Pick a reachable grasp orientation for a motion through ``positions``.
 
-        ``positions``: (3,) or (N, 3) TCP positions visited in order with the same orientation.
+        ``positions``: (3,) or (N, 3) TCP positions visited in order with the same orientation; the
+        straight segments between them are checked every ``step`` m (as the executor's Cartesian
+        mode follows them).
         ``quats``: candidate quaternions, each also tried turned by pi about its approach axis (the
         same grasp for the parallel gripper). Among candidates feasible along the whole motion
-        (see :meth:`path_cost`) the one with the least joint travel wins. If none is feasible the
-        first candidate is returned (the executor then reports the failure)."""
-        points = np.atleast_2d(np.asarray(positions, dtype=float))
+        (see :meth:`path_cost`) the one with the least joint travel wins; ``fallback`` candidates are
+        tried the same way only when none of ``quats`` is feasible. If none is feasible the first
+        candidate is returned (the executor then reports the failure)."""
+        points = _densify(np.atleast_2d(np.asarray(positions, dtype=float)), step)
         cands = [quats] if np.ndim(quats) == 1 else list(quats)
-        best, best_cost = canonical_quat(cands[0]), np.inf
-        for quat in cands:
-            for cand in (canonical_quat(quat), flip_about_approach(quat)):
-                cost = self.path_cost(arm, [(p, cand) for p in points], reference_q)
-                if cost < best_cost:
-                    best, best_cost = cand, cost
-        return best
+        for tier in (cands, list(fallback)):
+            best, best_cost = None, np.inf
+            for quat in tier:
+                for cand in (canonical_quat(quat), flip_about_approach(quat)):
+                    cost = self.path_cost(arm, [(p, cand) for p in points], reference_q)
+                    if cost < best_cost:
+                        best, best_cost = cand, cost
+            if best is not None:
+                return best
+        return canonical_quat(cands[0])
 
     def _collides(self, arm: str, q) -> bool:
         """True when ``arm`` at joint positions ``q`` (the rest of the scene as it is) would touch
@@ -202,9 +218,11 @@ class SimTask(Task):
         names = arm.chain.link_names
         return all(poses[names.index(f"panda_link{i}")][2, 3] > margin for i in range(3, 8))
 
-    def side_grasps(self, heading: float, roll: float = 0.0, pitches=(0.0, 0.3, 0.6)) -> List[np.ndarray]:
-        """Horizontal-approach orientations along ``heading``, tilted down by each of ``pitches``."""
-        return [horizontal(heading, pitch=p, roll=roll) for p in pitches]
+    def side_grasps(self, heading: float, roll: float = 0.0, pitches=(0.0, 0.3, 0.6),
+                    yaws=(0.0,)) -> List[np.ndarray]:
+        """Horizontal-approach orientations along ``heading`` (+ each of ``yaws``), tilted down by
+        each of ``pitches``."""
+        return [horizontal(heading + y, pitch=p, roll=roll) for y in yaws for p in pitches]
 
     def arm_y(self, arm: Optional[str] = None) -> float:
         return ARM_Y[arm or self.arm]

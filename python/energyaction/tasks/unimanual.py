@@ -414,7 +414,8 @@ class CloseDrawer(OpenDrawer):
         tip = 0.0054
         start = panel + out * (0.08 + tip)
         end = panel + out * (tip + 0.005) - out * (self.opening(k) + 0.01)
-        q = self.orient(self.arm, [start + [0, 0, 0.1], start, end], self.side_grasps(self.yaw))
+        q = self.orient(self.arm, [start + [0, 0, 0.1], start, end], self.side_grasps(self.yaw),
+                        fallback=self.side_grasps(self.yaw, pitches=(0.0, 0.3, 0.6, 0.8), yaws=(-0.25, 0.25)))
         yield self.step_arm(keypose(start + [0, 0, 0.1], q, 0.0), label="above the front")
         yield self.step_arm(keypose(start, q, 0.0), cartesian=True, label="in front of drawer")
         yield self.step_arm(keypose(end, q, 0.0), cartesian=True, label="push shut")
