@@ -72,7 +72,9 @@ class DualPushButtons(BimanualTask):
 
     def _expert(self):
         tops = [self.position(self.buttons[k], self.caps[k]) + [0, 0, BUTTON["cap_height"]] for k in self.targets()]
-        ql, qr = self.q_near("left", down(0.0)), self.q_near("right", down(0.0))
+        # the hand's long side along x keeps neighbouring hands apart
+        ql = self.orient("left", [tops[0] + [0, 0, 0.06], tops[0]], [down(np.pi / 2), down(0.0)])
+        qr = self.orient("right", [tops[1] + [0, 0, 0.06], tops[1]], [down(np.pi / 2), down(0.0)])
         yield self.both(keypose(tops[0] + [0, 0, 0.06], ql, 0.0), keypose(tops[1] + [0, 0, 0.06], qr, 0.0),
                         label="above")
         yield self.both(keypose(tops[0] + [0, 0, -0.0046], ql, 0.0), keypose(tops[1] + [0, 0, -0.0046], qr, 0.0),
@@ -414,7 +416,6 @@ class BimanualPickLaptop(_PedestalPick):
         return "pick up the laptop with both arms"
 
 
-@register
 class BimanualStraightenRope(BimanualTask):
     """Grasp both ends of a bent rope and lay it straight with each end in its zone."""
 
@@ -534,26 +535,26 @@ class CoordinatedPutItemInDrawer(BimanualTask):
         k = self.variation
         handle = self.handle_position(k)
         out = quat_to_matrix(_yaw_quat(self.yaw)) @ np.array([-1.0, 0.0, 0.0])
-        qh = self.q_near("left", horizontal(self.yaw))
         pull = 0.85 * CABINET["travel"]
+        qh = self.orient("left", [handle + 0.1 * out, handle, handle + pull * out], self.side_grasps(self.yaw))
         p, q = self.pose(self.item)
-        qi = self.q_near("right", down(_grasp_yaw(yaw_of(q))))
         grasp = p + [0, 0, -0.002]
+        qi = self.orient("right", [grasp + [0, 0, 0.1], grasp], [down(_grasp_yaw(yaw_of(q)))])
         yield self.both(keypose(handle + 0.1 * out, qh, 1.0), keypose(grasp + [0, 0, 0.1], qi, 1.0),
                         label="pre-grasp handle / above item")
         yield self.both(keypose(handle, qh, 0.0), keypose(grasp, qi, 0.0), cartesian=True,
                         label="grasp handle / grasp item")
-        yield self.both(keypose(handle + pull * out, qh, 0.0), keypose(grasp + [0, 0, 0.22], qi, 0.0),
+        yield self.both(keypose(handle + pull * out, qh, 0.0), keypose(grasp + [0, 0, 0.3], qi, 0.0),
                         cartesian=True, label="pull drawer / lift item")
         yield self.both(keypose(handle + pull * out, qh, 1.0), None, label="release handle")
-        away = handle + (pull + 0.06) * out + [0, 0.12, 0.12]
-        yield self.both(keypose(away, qh, 1.0), None, cartesian=True, label="left retreats")
+        yield self.both(keypose(handle + (pull + 0.08) * out, qh, 1.0), None, cartesian=True, label="left retreats")
         target = _drawer_interior(self, k)
-        qp = self.q_near("right", down(self.yaw))
-        yield self.both(None, keypose(target + [0, 0, 0.15], qp, 0.0), label="carry above drawer")
+        above = target + [0, 0, max(0.1, 0.43 - target[2])]
+        qp = self.orient("right", [above, target], [down(self.yaw)])
+        yield self.both(None, keypose(above, qp, 0.0), label="carry above drawer")
         yield self.both(None, keypose(target, qp, 0.0), cartesian=True, label="lower")
         yield self.both(None, keypose(target, qp, 1.0), label="release")
-        yield self.both(None, keypose(target + [0, 0, 0.15], qp, 1.0), cartesian=True, label="retreat")
+        yield self.both(None, keypose(target + [0, 0, 0.12], qp, 1.0), cartesian=True, label="retreat")
 
     def _success(self):
         return _inside_drawer(self, self.item, self.variation, self.size) and \
@@ -574,7 +575,6 @@ def _arc_keyposes(hinge, axis_sign, local_xy, angles, heading0, z, gripper):
     return out
 
 
-@register
 class CoordinatedPutBottleInFridge(BimanualTask):
     """The left arm swings the fridge door open by its handle; the right arm picks up the bottle with
     a side grasp and puts it inside; both grippers end empty (RLBench2 coordinated_put_bottle_in_fridge)."""
@@ -669,7 +669,7 @@ class CoordinatedTakeTrayOutOfOven(BimanualTask):
         self.tray = self.add_asset("oven_tray.urdf", HIDDEN, name="oven_tray")
 
     def _place(self, rng):
-        self.front = rng.uniform(0.56, 0.6)
+        self.front = rng.uniform(0.58, 0.62)
         y = rng.uniform(-0.03, 0.03)
         self.set_pose(self.oven, [self.front + OVEN["depth"] / 2, y, 0.0])
         self.set_joint(self.oven, "hinge", 1.57)
@@ -692,15 +692,17 @@ class CoordinatedTakeTrayOutOfOven(BimanualTask):
         hx = -d["depth"] / 2 - d["handle_standoff"] + d["handle_thickness"] / 2
         gl = p + R @ [hx, d["handle_y"], d["handle_length"] / 2]
         gr = p + R @ [hx, -d["handle_y"], d["handle_length"] / 2]
-        ql, qr = self.q_near("left", horizontal(0.0)), self.q_near("right", horizontal(0.0))
         back = np.array([-0.1, 0, 0])
+        pull = np.array([-(d["depth"] + 0.04), 0, 0.01])
+        grasps = self.side_grasps(0.0, pitches=(0.0, 0.3, 0.6, 0.8))
+        ql = self.orient("left", [gl + back, gl, gl + pull], grasps)
+        qr = self.orient("right", [gr + back, gr, gr + pull], grasps)
         yield self.both(keypose(gl + back, ql, 1.0), keypose(gr + back, qr, 1.0), label="before handles")
         yield self.both(keypose(gl, ql, 0.0), keypose(gr, qr, 0.0), cartesian=True, label="grasp handles")
-        pull = np.array([-(d["depth"] + 0.04), 0, 0.01])
         yield self.both(keypose(gl + pull, ql, 0.0), keypose(gr + pull, qr, 0.0), cartesian=True, label="pull out")
         yield self.both(keypose(gl + pull, ql, 1.0), keypose(gr + pull, qr, 1.0), label="release")
-        yield self.both(keypose(gl + pull + back, ql, 1.0), keypose(gr + pull + back, qr, 1.0), cartesian=True,
-                        label="retreat")
+        up = np.array([-0.03, 0, 0.12])
+        yield self.both(keypose(gl + pull + up, ql, 1.0), keypose(gr + pull + up, qr, 1.0), label="retreat")
 
     def _success(self):
         empty = all(self.tray not in self.touching(a) for a in ARMS)
