@@ -39,4 +39,5 @@ def test_expert_trained_policy_solves_the_easiest_task(tmp_path):
                             TrainConfig(steps=1500, batch_size=128, lr=2e-3, progress=False))
     eps = evaluate_actor(lambda: make_env(EASIEST), UnimanualActor(tp), range(900, 910))
     rate = np.mean([e.success for e in eps])
+    print(f"{EASIEST}: expert-trained stage-1 policy success {rate:.0%} over {len(eps)} episodes")
     assert rate >= 0.7, rate
