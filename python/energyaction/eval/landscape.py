@@ -38,10 +38,13 @@ def decision_landscape(models_dir, task: str, seed: int, path, kind: str = "flow
     v0 = action[i0] + np.linspace(-half_width, half_width, resolution)
     v1 = action[i1] + np.linspace(-half_width, half_width, resolution)
     land = energy.landscape(models.total_energy(), action, cond[0], i0, v0, i1, v1)
-    fig = Figure(figsize=(15, 4.2))
+    fig = Figure(figsize=(16, 4.6))
     FigureCanvasAgg(fig)
     for k, q in enumerate(("total", "comp", "coord")):
         ax = fig.add_subplot(1, 3, k + 1)
         viz.plot_energy_landscape(land, q, trajectory=res, ax=ax, log=True, marker=(action[i0], action[i1]),
-                                  title=f"{task}: {q} (first decision, seed {seed})")
+                                  title={"total": "E_total", "comp": "E_comp", "coord": "E_coord"}[q])
+    fig.suptitle(f"{task}, first decision of episode seed {seed}: energies around the sampled action "
+                 f"(red: 5-step denoising trajectory)")
+    fig.subplots_adjust(wspace=0.45, top=0.85)
     return Path(viz.save_figure(fig, str(path)))
