@@ -120,8 +120,11 @@ def test_process_parallel_run_equals_serial_run(tmp_path):
                                 pretrain_demos=6, pretrain_steps=40, finetune_steps=20, prior_steps=20, joint_steps=20,
                                 coord_steps=20, batch_size=32, hidden=32, depth=1, workers=workers, progress=False,
                                 setup=setup)
-    serial = run_experiment(cfg("serial", 1), log=lambda s: None)
-    parallel = run_experiment(cfg("parallel", 2), log=lambda s: None)
+    try:
+        serial = run_experiment(cfg("serial", 1), log=lambda s: None)
+        parallel = run_experiment(cfg("parallel", 2), log=lambda s: None)
+    finally:
+        unregister_synthetic_tasks()  # the setup hook also registered them in this process
     key = lambda r: (r["method"], r["demos"])  # noqa: E731
     for a, b in zip(sorted(serial["records"], key=key), sorted(parallel["records"], key=key)):
         assert (a["episode_success"], a["steps"]) == (b["episode_success"], b["steps"])
