@@ -32,10 +32,9 @@ install: sysdeps pydeps
 	$(PIP) install --no-build-isolation --no-deps -q . -Cbuild.verbose=false
 	@$(PYTHON) -c "import energyaction, sys; print('energyaction', energyaction.__version__, 'installed')"
 
-# The bimanual main job (`energyaction demo`) is implemented but its run on the Bullet tasks is not
-# verified yet (issue 6); until it is, `make demo` runs the analytic composition demo.
+# The main job: collect (cached) demos, pre-train, transfer to 3 bimanual tasks, evaluate, write runs/demo/.
 demo: install
-	$(PYTHON) -m energyaction.cli demo-analytic
+	$(PYTHON) -m energyaction.cli demo
 
 test-cpp: sysdeps pydeps
 	cmake -S . -B $(CPP_BUILD) -G Ninja -DEA_BUILD_TESTS=ON -DEA_BUILD_PYTHON=OFF -DCMAKE_BUILD_TYPE=Release

@@ -41,6 +41,6 @@ def test_write_report(tmp_path):
     data = json.loads((tmp_path / "results.json").read_text())
     assert data["meta"] == {"note": "x"} and len(data["records"]) == 6
     md = (tmp_path / "table.md").read_text()
-    assert "| EnergyAction (5 steps) | 60.0 ± 20.0 | 30.0 ± 10.0 | 45.0 ± 15.0 |" in md
+    assert "| EnergyAction (fixed steps) | 60.0 ± 20.0 | 30.0 ± 10.0 | 45.0 ± 15.0 |" in md
     assert (tmp_path / "success_vs_demos.png").read_bytes()[:4] == b"\x89PNG"
     assert s["markdown"] == md

@@ -31,7 +31,7 @@ METHOD_LABELS = {
     "ecompose": "E-Compose",
     "ecompose_temporal": "E-Compose + temporal",
     "ecompose_spatial": "E-Compose + spatial",
-    "full": "EnergyAction (5 steps)",
+    "full": "EnergyAction (fixed steps)",
     "full_alg1": "EnergyAction + Alg. 1 (adaptive)",
     "full_alg2": "EnergyAction + Alg. 2 (early stop)",
 }
