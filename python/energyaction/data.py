@@ -23,6 +23,7 @@ import json
 import os
 import tempfile
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Dict, Iterable, Iterator, List, Mapping, Optional
 
 import numpy as np
@@ -36,7 +37,8 @@ ARM_CODES = {"left": 0, "right": 1, "both": 2}
 
 __all__ = [
     "FORMAT_NAME", "FORMAT_VERSION", "ACTION_DIM", "HISTORY_LEN", "ARMS", "ARM_CODES",
-    "Episode", "DemoWriter", "DemoReader", "keypose_history", "keyframe_indices", "atomic_write_text",
+    "Episode", "DemoWriter", "DemoReader", "keypose_history", "keyframe_indices", "atomic_write",
+    "atomic_write_text",
 ]
 
 
@@ -54,14 +56,17 @@ def _default_mode() -> int:
     return 0o666 & ~mask
 
 
-def atomic_write_text(path: str, text: str) -> None:
-    """Write ``text`` to ``path`` atomically (temporary file in the same directory + rename)."""
-    directory = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".txt", dir=directory)
+def atomic_write(path, data) -> Path:
+    """Write ``data`` (str or bytes) to ``path`` atomically: a temporary file in the same folder
+    (parent folders created), fsynced, then renamed over ``path``; a crash leaves the old file or
+    the new one, never a partial one. New files get the umask's permissions. Returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         os.chmod(tmp, _default_mode())
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
+        with os.fdopen(fd, "wb") as f:
+            f.write(data.encode() if isinstance(data, str) else bytes(data))
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -69,6 +74,12 @@ def atomic_write_text(path: str, text: str) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+    return path
+
+
+def atomic_write_text(path: str, text: str) -> None:
+    """Write ``text`` to ``path`` atomically (see :func:`atomic_write`)."""
+    atomic_write(path, str(text))
 
 
 def keypose_history(initial: np.ndarray, actions: np.ndarray, length: int = HISTORY_LEN) -> np.ndarray:

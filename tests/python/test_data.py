@@ -194,3 +194,15 @@ def test_keyframe_rule():
     assert data.keyframe_indices(np.ones(12), v2).tolist() == [9, 11]
     with pytest.raises(ValueError, match="joint_velocities"):
         data.keyframe_indices(np.ones((5, 2)), np.ones((4, 14)))
+
+
+def test_atomic_write_replaces_whole_file_or_nothing(tmp_path):
+    target = tmp_path / "sub" / "out.json"
+    data.atomic_write(target, "first")
+    assert target.read_text() == "first"
+    data.atomic_write(target, b"second")
+    assert target.read_bytes() == b"second"
+    with pytest.raises(TypeError):
+        data.atomic_write(target, object())          # fails before the rename
+    assert target.read_bytes() == b"second"
+    assert sorted(p.name for p in target.parent.iterdir()) == ["out.json"]   # no temp file left

@@ -16,13 +16,13 @@ import csv
 import io
 import json
 import math
-import os
-import tempfile
 from collections import defaultdict
 from pathlib import Path
 from typing import Dict, Iterable, List, Mapping, Optional, Sequence
 
 import numpy as np
+
+from ..data import atomic_write  # noqa: F401  (re-exported: eval.report.atomic_write)
 
 #: Display names in table order.
 METHOD_LABELS = {
@@ -39,24 +39,6 @@ METHOD_LABELS = {
 
 def method_label(name: str) -> str:
     return METHOD_LABELS.get(name, name)
-
-
-def atomic_write(path, data) -> Path:
-    """Write text or bytes to ``path`` atomically (temp file in the same folder + rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data.encode() if isinstance(data, str) else data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
 
 
 def _mean_std(values: Sequence[float]):

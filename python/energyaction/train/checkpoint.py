@@ -6,14 +6,15 @@ file in the same folder, fsynced and renamed over the target, so a crash never l
 """
 from __future__ import annotations
 
-import os
+import io
 import random
-import tempfile
 from pathlib import Path
 from typing import Any, Dict, Mapping, Optional
 
 import numpy as np
 import torch
+
+from ..data import atomic_write
 
 FORMAT = "energyaction-checkpoint"
 VERSION = 1
@@ -87,17 +88,9 @@ def save_checkpoint(path, *, kind: str, step: int, config: Mapping, model: Mappi
         "format": FORMAT, "version": VERSION, "kind": str(kind), "step": int(step), "config": dict(config),
         "model": {k: v.detach().cpu() for k, v in model.items()},
         "optimizer": optimizer, "rng": rng, "normalization": normalization, "extra": extra or {}}
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            torch.save(payload, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    buffer = io.BytesIO()
+    torch.save(payload, buffer)
+    atomic_write(path, buffer.getbuffer())
     return path
 
 
