@@ -5,31 +5,15 @@
 #include <pybind11/stl.h>
 
 #include "common/types.hpp"
+#include "bindings/pose_arrays.hpp"
 #include "kinematics/chain.hpp"
 
 namespace py = pybind11;
 using namespace ea::kinematics;
+using ea::bindings::stack_poses;
+using ea::bindings::to_isometry;
 
 namespace {
-
-Eigen::Isometry3d to_isometry(const Eigen::Matrix4d& m, const char* argument) {
-  ea::require_finite(m, argument);
-  const Eigen::RowVector4d last = m.row(3);
-  ea::require((last - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() < 1e-9, argument,
-              "expected a homogeneous transform with last row [0, 0, 0, 1]");
-  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
-  t.matrix() = m;
-  return t;
-}
-
-py::array_t<double> stack_poses(const std::vector<Eigen::Isometry3d>& poses) {
-  py::array_t<double> out({static_cast<py::ssize_t>(poses.size()), py::ssize_t(4), py::ssize_t(4)});
-  auto r = out.mutable_unchecked<3>();
-  for (size_t i = 0; i < poses.size(); ++i)
-    for (int a = 0; a < 4; ++a)
-      for (int b = 0; b < 4; ++b) r(i, a, b) = poses[i].matrix()(a, b);
-  return out;
-}
 
 py::dict capsules_dict(const std::vector<int>& link, const std::vector<Eigen::Vector3d>& a,
                        const std::vector<Eigen::Vector3d>& b, const std::vector<double>& radius) {

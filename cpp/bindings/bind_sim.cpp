@@ -4,6 +4,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include "bindings/pose_arrays.hpp"
 #include "common/types.hpp"
 #include "sim/dual_panda.hpp"
 #include "sim/scene.hpp"
@@ -15,15 +16,6 @@ using namespace ea::sim;
 namespace {
 
 Eigen::Matrix4d mat(const Eigen::Isometry3d& t) { return t.matrix(); }
-
-py::array_t<double> stack(const std::vector<Eigen::Isometry3d>& poses) {
-  py::array_t<double> out({static_cast<py::ssize_t>(poses.size()), py::ssize_t(4), py::ssize_t(4)});
-  auto r = out.mutable_unchecked<3>();
-  for (size_t i = 0; i < poses.size(); ++i)
-    for (int a = 0; a < 4; ++a)
-      for (int b = 0; b < 4; ++b) r(i, a, b) = poses[i].matrix()(a, b);
-  return out;
-}
 
 ObjectOptions object_options(double mass, const Eigen::Vector4d& rgba, double lateral_friction, double spinning_friction,
                              double rolling_friction, double restitution, double contact_stiffness,
@@ -214,7 +206,7 @@ void bind_sim(py::module_& m) {
       .def("set_base_velocity", &Scene::set_base_velocity, py::arg("body_id"), py::arg("linear"), py::arg("angular"))
       .def("link_pose", [](const Scene& s, int body_id, int link) { return mat(s.link_pose(body_id, link)); },
            py::arg("body_id"), py::arg("link"))
-      .def("link_poses", [](const Scene& s, int body_id) { return stack(s.link_poses(body_id)); }, py::arg("body_id"))
+      .def("link_poses", [](const Scene& s, int body_id) { return ea::bindings::stack_poses(s.link_poses(body_id)); }, py::arg("body_id"))
       .def("link_com", &Scene::link_com, py::arg("body_id"), py::arg("link"))
       .def("set_joint_position_targets", &Scene::set_joint_position_targets, py::arg("body_id"), py::arg("targets"),
            py::arg("joints") = std::vector<int>(), py::arg("max_forces") = Eigen::VectorXd(),
