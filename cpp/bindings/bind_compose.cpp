@@ -1,5 +1,8 @@
 // energyaction._core.compose: the bimanual ComposedField (DESIGN §3).
 #include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <optional>
 
 #include "bindings/field_binding.hpp"
 #include "compose/composed_field.hpp"
@@ -21,19 +24,30 @@ void bind_compose(py::module_& m) {
   m.doc() = "Composition of arm fields into a bimanual field (DESIGN §3)";
   py::class_<ComposedField, Field, std::shared_ptr<ComposedField>>(m, "ComposedField")
       .def(py::init([](const py::object& left, const py::object& right, const py::object& prior, double w_left,
-                       double w_right) {
+                       double w_right, std::optional<bool> parallel) {
              if (left.is_none()) throw std::invalid_argument("left: expected a field, got None");
              if (right.is_none()) throw std::invalid_argument("right: expected a field, got None");
-             return std::make_shared<ComposedField>(ea::bindings::as_field(left), ea::bindings::as_field(right),
-                                                    prior.is_none() ? nullptr : ea::bindings::as_field(prior), w_left,
-                                                    w_right);
+             // One wrapper per Python object, so a Python object passed twice is recognised as the same field.
+             const auto left_field = ea::bindings::as_field(left);
+             const auto right_field = right.is(left) ? left_field : ea::bindings::as_field(right);
+             std::shared_ptr<Field> prior_field;
+             if (!prior.is_none()) {
+               prior_field = prior.is(left)    ? left_field
+                             : prior.is(right) ? right_field
+                                               : ea::bindings::as_field(prior);
+             }
+             return std::make_shared<ComposedField>(left_field, right_field, prior_field, w_left, w_right,
+                                                    parallel.value_or(ComposedField::default_parallel()));
            }),
            py::arg("left"), py::arg("right"), py::arg("prior") = py::none(), py::arg("w_left") = 1.0,
-           py::arg("w_right") = 1.0)
+           py::arg("w_right") = 1.0, py::arg("parallel") = py::none())
       .def_property_readonly("left", [](const ComposedField& c) { return field_or_none(c.left()); })
       .def_property_readonly("right", [](const ComposedField& c) { return field_or_none(c.right()); })
       .def_property_readonly("prior", [](const ComposedField& c) { return field_or_none(c.prior()); })
       .def_property_readonly("w_left", &ComposedField::w_left)
       .def_property_readonly("w_right", &ComposedField::w_right)
-      .def("set_weights", &ComposedField::set_weights, py::arg("w_left"), py::arg("w_right"));
+      .def("set_weights", &ComposedField::set_weights, py::arg("w_left"), py::arg("w_right"))
+      .def_property("parallel", &ComposedField::parallel, &ComposedField::set_parallel)
+      .def_property_readonly("helper_evaluations", &ComposedField::helper_evaluations)
+      .def_static("default_parallel", &ComposedField::default_parallel);
 }

@@ -1,7 +1,9 @@
 #pragma once
 /// Bimanual composition of two arm fields (DESIGN §3, paper §3.2).
+#include <memory>
 #include <mutex>
 
+#include "common/helper_thread.hpp"
 #include "denoise/field.hpp"
 
 namespace ea::compose {
@@ -15,11 +17,25 @@ namespace ea::compose {
 /// evaluations shared. Arms and prior may be of any kind (flow, diffusion, analytic, Python): all
 /// are combined in the common frame, where x1_hat, eps_hat and v are affine in each other, so the
 /// same combination holds for them. use_condition = false returns the prior alone.
+///
+/// Parallel evaluation (default on multi-core machines): the right arm runs on a persistent helper
+/// thread (HelperThread) while the calling thread runs the prior and the left arm, so each core
+/// keeps its networks' weights in its own cache across denoising steps. The combination is done
+/// afterwards in the same order, so results are bit-identical to the sequential path. It is used
+/// only when right is a different object from left (otherwise they would serialise on
+/// the field's own lock). Exceptions of either side are rethrown on the caller (the caller's side
+/// first). Fields implemented in Python reacquire the GIL themselves and every Python entry point
+/// releases it, so they are safe here (they simply take turns on the GIL).
 class ComposedField : public denoise::Field {
  public:
-  /// left/right: arm fields; prior: dim_L + dim_R unconditional field or nullptr (default prior).
+  /// left/right: arm fields; prior: dim_L + dim_R unconditional field or nullptr (default prior);
+  /// parallel: evaluate the right arm on a helper thread (see above).
   ComposedField(denoise::FieldPtr left, denoise::FieldPtr right, denoise::FieldPtr prior = nullptr,
-                double w_left = 1.0, double w_right = 1.0);
+                double w_left = 1.0, double w_right = 1.0, bool parallel = default_parallel());
+  ~ComposedField() override;
+
+  /// True when std::thread::hardware_concurrency() > 1.
+  static bool default_parallel();
 
   int dim() const override { return dim_left_ + dim_right_; }
   int cond_dim() const override { return cond_left_ + cond_right_; }
@@ -34,12 +50,27 @@ class ComposedField : public denoise::Field {
   double w_right() const { return w_right_; }
   /// Weights are finite (negative allowed: it subtracts that arm's guidance).
   void set_weights(double w_left, double w_right);
+  /// Whether parallel evaluation is requested (it applies when right is a different object from left).
+  bool parallel() const;
+  /// Turn parallel evaluation on or off; off stops the helper thread (started again on demand).
+  void set_parallel(bool parallel);
+  /// Right-arm evaluations that ran on the helper thread so far (0 when sequential).
+  long helper_evaluations() const;
 
  private:
+  /// Runs left_task() (and the prior) here and right_task() on the helper when parallel applies,
+  /// else both here, left first.
+  template <typename LeftTask, typename RightTask>
+  void run_arms(LeftTask&& left_task, RightTask&& right_task) const;
+
   denoise::FieldPtr left_, right_, prior_;
   double w_left_ = 1.0, w_right_ = 1.0;
   int dim_left_ = 0, dim_right_ = 0, cond_left_ = 0, cond_right_ = 0;
-  mutable std::mutex mutex_;  // serialises concurrent callers (scratch below)
+  bool parallel_ = false;
+  bool right_distinct_ = false;  // right is not the same object as left (parallel may apply)
+  mutable std::mutex mutex_;     // serialises concurrent callers (scratch and helper below)
+  mutable std::unique_ptr<HelperThread> helper_;  // started on first parallel evaluation
+  long helper_evaluations_done_ = 0;               // by helpers stopped by set_parallel(false)
   mutable denoise::FieldEval left_c_, left_u_, right_c_, right_u_, prior_eval_;
 };
 

@@ -6,10 +6,18 @@
 """
 from __future__ import annotations
 
+import numpy as np
+
 from . import _core
 from .denoise import FieldMixin, _real, as_field
 
 __all__ = ["ComposedField"]
+
+
+def _flag(name, value) -> bool:
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    raise ValueError(f"{name}: expected a bool, got {value!r}")
 
 
 class ComposedField(FieldMixin, _core.compose.ComposedField):
@@ -25,23 +33,45 @@ class ComposedField(FieldMixin, _core.compose.ComposedField):
             ``[v_L(x_L|c_L); v_R(x_R|c_R)]`` (the unconditional evaluations are shared, and
             skipped entirely at unit weight).
         w_left, w_right: finite weights of the arms' conditional-minus-unconditional terms.
+        parallel: bool, or None (default) for ``ComposedField.default_parallel()`` (True on a
+            machine with more than one hardware thread). When True the right arm is evaluated on
+            a persistent helper thread while the calling thread evaluates the prior and the left
+            arm (each core keeps its networks' weights in its own cache); results are
+            bit-identical to ``parallel=False``. It applies only when ``right`` is a different
+            object from ``left`` and ``prior``. Exceptions of either arm (Python ones included)
+            propagate unchanged to the caller.
 
     ``dim = D_L + D_R``; ``cond_dim = C_L + C_R``; ``use_condition=False`` gives the prior alone.
     All kinds are combined in the common frame, where ``x1_hat``, ``eps_hat`` and ``v`` are affine
     in each other, so the same combination holds for all three outputs.
     """
 
-    def __init__(self, left, right, prior=None, w_left: float = 1.0, w_right: float = 1.0):
+    def __init__(self, left, right, prior=None, w_left: float = 1.0, w_right: float = 1.0, parallel=None):
         if left is None:
             raise ValueError("left: expected a field, got None")
         if right is None:
             raise ValueError("right: expected a field, got None")
         super().__init__(as_field(left), as_field(right), None if prior is None else as_field(prior),
-                         _real("w_left", w_left), _real("w_right", w_right))
+                         _real("w_left", w_left), _real("w_right", w_right),
+                         None if parallel is None else _flag("parallel", parallel))
 
     def set_weights(self, w_left: float, w_right: float) -> None:
         """Set both arm weights (finite; negative subtracts that arm's guidance)."""
         super().set_weights(_real("w_left", w_left), _real("w_right", w_right))
+
+    @property
+    def parallel(self) -> bool:
+        """Whether the right arm is evaluated on the helper thread (see the class docstring)."""
+        return _core.compose.ComposedField.parallel.fget(self)
+
+    @parallel.setter
+    def parallel(self, value) -> None:
+        _core.compose.ComposedField.parallel.fset(self, _flag("parallel", value))
+
+    @property
+    def helper_evaluations(self) -> int:
+        """Number of right-arm evaluations that ran on the helper thread so far."""
+        return _core.compose.ComposedField.helper_evaluations.fget(self)
 
     @property
     def weights(self):

@@ -3,11 +3,18 @@
 
 #include <Eigen/Dense>
 #include <atomic>
+#include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <mutex>
+#include <stdexcept>
+#include <thread>
 
 #include "compose/composed_field.hpp"
 #include "denoise/analytic.hpp"
+#include "denoise/policy.hpp"
 #include "denoise/sampler.hpp"
+#include "nn/network.hpp"
 
 using namespace ea;
 using namespace ea::denoise;
@@ -212,4 +219,175 @@ TEST(ComposedField, SamplesTheExactProductFlowDdimAndMixed) {
   Eigen::VectorXd m_ind(4);
   m_ind << m_lc, m_rc;
   expect_gaussian(sample_flow(independent, x0, cond, 200).samples, m_ind, s_ind, "default prior");
+}
+
+namespace {
+std::shared_ptr<nn::Network> small_net(int dim, int cond_dim, std::uint64_t seed) {
+  nn::DenoiserOptions o;
+  o.input_dim = dim;
+  o.cond_dim = cond_dim;
+  o.hidden = 48;
+  o.depth = 3;
+  o.time_embed_dim = 8;
+  const auto spec = nn::denoiser_spec(o);
+  return std::make_shared<nn::Network>(spec, nn::init_weights(spec, seed));
+}
+
+/// Shared by a left and a right RendezvousField: the left one blocks (up to 10 s) until the right
+/// one has started, which proves they ran concurrently on two threads.
+struct Rendezvous {
+  std::mutex mutex;
+  std::condition_variable cv;
+  bool right_started = false;
+  std::thread::id left_thread, right_thread;
+};
+
+class RendezvousField : public Field {
+ public:
+  RendezvousField(FieldPtr inner, std::shared_ptr<Rendezvous> meet, bool is_right, bool throws)
+      : inner_(std::move(inner)), meet_(std::move(meet)), is_right_(is_right), throws_(throws) {}
+  int dim() const override { return inner_->dim(); }
+  int cond_dim() const override { return inner_->cond_dim(); }
+  void evaluate(const Eigen::Ref<const RowMatrixXd>& x, double s, const Eigen::Ref<const RowMatrixXd>& cond,
+                bool use_condition, FieldEval& out) const override {
+    {
+      std::unique_lock<std::mutex> lock(meet_->mutex);
+      if (is_right_) {
+        meet_->right_thread = std::this_thread::get_id();
+        meet_->right_started = true;
+        meet_->cv.notify_all();
+      } else {
+        meet_->left_thread = std::this_thread::get_id();
+        meet_->cv.wait_for(lock, std::chrono::seconds(10), [&] { return meet_->right_started; });
+      }
+    }
+    if (throws_) throw std::runtime_error(is_right_ ? "right arm failed" : "left arm failed");
+    inner_->evaluate(x, s, cond, use_condition, out);
+  }
+
+ private:
+  FieldPtr inner_;
+  std::shared_ptr<Rendezvous> meet_;
+  bool is_right_, throws_;
+};
+}  // namespace
+
+TEST(ComposedFieldParallel, BitIdenticalToSequential) {
+  auto left = std::make_shared<FlowPolicy>(small_net(10, 6, 1));
+  auto right = std::make_shared<DiffusionPolicy>(small_net(10, 5, 2), DiffusionSchedule(100));
+  auto prior = std::make_shared<FlowPolicy>(small_net(20, 0, 3));
+  for (bool with_prior : {true, false}) {
+    for (double w_right : {1.0, 0.7}) {
+      for (Eigen::Index B : {1, 3, 40}) {
+        ComposedField seq(left, right, with_prior ? FieldPtr(prior) : nullptr, 1.0, w_right, false);
+        ComposedField par(left, right, with_prior ? FieldPtr(prior) : nullptr, 1.0, w_right, true);
+        EXPECT_FALSE(seq.parallel());
+        EXPECT_TRUE(par.parallel());
+        const RowMatrixXd x0 = standard_normal(B, 20, 7), cond = standard_normal(B, 11, 8);
+        for (bool use_condition : {true, false}) {
+          const RowMatrixXd a = sample_flow(seq, x0, cond, 6, use_condition).samples;
+          const RowMatrixXd b = sample_flow(par, x0, cond, 6, use_condition).samples;
+          EXPECT_EQ(a, b) << "prior " << with_prior << " w_right " << w_right << " B " << B << " cond "
+                          << use_condition;
+          FieldEval ea, eb;
+          seq.evaluate(x0, 0.3, cond, use_condition, ea);
+          par.evaluate(x0, 0.3, cond, use_condition, eb);
+          EXPECT_EQ(ea.v, eb.v);
+          EXPECT_EQ(ea.x1_hat, eb.x1_hat);
+          EXPECT_EQ(ea.eps_hat, eb.eps_hat);
+        }
+        EXPECT_EQ(seq.helper_evaluations(), 0);
+      }
+    }
+  }
+}
+
+TEST(ComposedFieldParallel, RightArmRunsConcurrentlyOnTheHelper) {
+  auto meet = std::make_shared<Rendezvous>();
+  auto g = std::make_shared<GaussianField>(vec({0.1, -0.2}), diag2(0.5, 0.8));
+  auto left = std::make_shared<RendezvousField>(g, meet, false, false);
+  auto right = std::make_shared<RendezvousField>(g, meet, true, false);
+  ComposedField c(left, right, nullptr, 1.0, 1.0, true);
+  const RowMatrixXd x = standard_normal(4, 4, 1);
+  FieldEval out;
+  const auto t0 = std::chrono::steady_clock::now();
+  c.evaluate(x, 0.5, RowMatrixXd::Zero(4, 0), true, out);
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(5));  // left did not time out
+  EXPECT_TRUE(meet->right_started);
+  EXPECT_EQ(meet->left_thread, std::this_thread::get_id());
+  EXPECT_NE(meet->right_thread, std::this_thread::get_id());
+  EXPECT_EQ(c.helper_evaluations(), 1);
+  FieldEval ref;
+  ComposedField(g, g, nullptr, 1.0, 1.0, false).evaluate(x, 0.5, RowMatrixXd::Zero(4, 0), true, ref);
+  EXPECT_EQ(out.v, ref.v);
+}
+
+TEST(ComposedFieldParallel, HelperExceptionsReachTheCaller) {
+  auto g = std::make_shared<GaussianField>(vec({0.1, -0.2}), diag2(0.5, 0.8));
+  auto g4 = std::make_shared<GaussianField>(vec({0.1, -0.2, 0.3, 0.0}), RowMatrixXd::Identity(4, 4));
+  const RowMatrixXd x = standard_normal(2, 4, 1), cond = RowMatrixXd::Zero(2, 0);
+  FieldEval out;
+  for (bool left_throws : {false, true}) {
+    auto meet = std::make_shared<Rendezvous>();
+    ComposedField c(std::make_shared<RendezvousField>(g, meet, false, left_throws),
+                    std::make_shared<RendezvousField>(g, meet, true, true), g4, 1.0, 1.0, true);
+    try {
+      c.evaluate(x, 0.5, cond, true, out);
+      ADD_FAILURE() << "expected an exception";
+    } catch (const std::runtime_error& e) {
+      // Both sides ran to completion; the caller's own exception wins when both threw.
+      EXPECT_STREQ(e.what(), left_throws ? "left arm failed" : "right arm failed");
+    }
+    EXPECT_NE(meet->right_thread, std::this_thread::get_id());
+    EXPECT_EQ(c.helper_evaluations(), 1);
+  }
+  // The helper survives an exception and keeps serving the next evaluations.
+  auto meet = std::make_shared<Rendezvous>();
+  auto flaky_right = std::make_shared<RendezvousField>(g, meet, true, true);
+  ComposedField c(g, flaky_right, nullptr, 1.0, 1.0, true);
+  EXPECT_THROW(c.evaluate(x, 0.5, cond, true, out), std::runtime_error);
+  EXPECT_THROW(sample_flow(c, x, cond, 4), std::runtime_error);
+  c.set_parallel(false);
+  EXPECT_THROW(c.evaluate(x, 0.5, cond, true, out), std::runtime_error);
+}
+
+TEST(ComposedFieldParallel, SameObjectForBothArmsAndToggling) {
+  auto arm = std::make_shared<FlowPolicy>(small_net(10, 6, 1));
+  auto twin = std::make_shared<FlowPolicy>(arm->network_ptr());  // same weights, distinct object
+  auto prior = std::make_shared<FlowPolicy>(small_net(20, 0, 3));
+  const RowMatrixXd x0 = standard_normal(1, 20, 3), cond = standard_normal(1, 12, 4);
+  ComposedField same(arm, arm, prior, 0.8, 1.3, true);
+  ComposedField distinct(arm, twin, prior, 0.8, 1.3, true);
+  ComposedField sequential(arm, twin, prior, 0.8, 1.3, false);
+  const RowMatrixXd a = sample_flow(sequential, x0, cond, 5).samples;
+  EXPECT_EQ(a, sample_flow(distinct, x0, cond, 5).samples);
+  // Same object for both arms: runs sequentially (no helper), same values up to float32 rounding
+  // (the twin's scratch buffers have other addresses, which may change the summation order).
+  const RowMatrixXd b = sample_flow(same, x0, cond, 5).samples;
+  EXPECT_EQ(same.helper_evaluations(), 0);
+  EXPECT_LT((a - b).cwiseAbs().maxCoeff(), 1e-6);
+  for (bool on : {false, true, false, true}) {
+    distinct.set_parallel(on);
+    EXPECT_EQ(distinct.parallel(), on);
+    EXPECT_EQ(a, sample_flow(distinct, x0, cond, 5).samples);
+  }
+  EXPECT_EQ(ComposedField::default_parallel(), std::thread::hardware_concurrency() > 1);
+}
+
+TEST(ComposedFieldParallel, ConcurrentCallersShareOneField) {
+  auto left = std::make_shared<FlowPolicy>(small_net(10, 6, 1));
+  auto right = std::make_shared<FlowPolicy>(small_net(10, 6, 2));
+  auto prior = std::make_shared<FlowPolicy>(small_net(20, 0, 3));
+  ComposedField c(left, right, prior, 1.0, 1.0, true);
+  const RowMatrixXd x0 = standard_normal(2, 20, 5), cond = standard_normal(2, 12, 6);
+  const RowMatrixXd ref = sample_flow(ComposedField(left, right, prior, 1.0, 1.0, false), x0, cond, 5).samples;
+  std::atomic<int> mismatches{0};
+  std::vector<std::thread> callers;
+  for (int t = 0; t < 3; ++t)
+    callers.emplace_back([&] {
+      for (int i = 0; i < 20; ++i)
+        if (sample_flow(c, x0, cond, 5).samples != ref) ++mismatches;
+    });
+  for (auto& th : callers) th.join();
+  EXPECT_EQ(mismatches.load(), 0);
 }

@@ -1,0 +1,100 @@
+#include "common/helper_thread.hpp"
+
+#include <unistd.h>
+
+#include <chrono>
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#endif
+
+namespace ea {
+
+namespace {
+inline void cpu_relax() {
+#if defined(__x86_64__) || defined(__i386__)
+  _mm_pause();
+#else
+  std::this_thread::yield();
+#endif
+}
+}  // namespace
+
+HelperThread::HelperThread() : owner_pid_(static_cast<long>(::getpid())), thread_([this] { loop(); }) {}
+
+HelperThread::~HelperThread() {
+  stop_.store(true);
+  { const std::lock_guard<std::mutex> lock(mutex_); }
+  posted_.notify_one();
+  if (static_cast<long>(::getpid()) == owner_pid_) {
+    thread_.join();
+  } else {
+    thread_.detach();  // fork()ed child: the helper thread was not copied
+  }
+}
+
+template <typename Ready>
+bool HelperThread::spin_until(Ready&& ready) const {
+  using Clock = std::chrono::steady_clock;
+  const auto deadline = Clock::now() + std::chrono::microseconds(kSpinMicroseconds);
+  for (;;) {
+    for (int i = 0; i < 32; ++i) {
+      if (ready()) return true;
+      cpu_relax();
+    }
+    if (Clock::now() >= deadline) return ready();
+  }
+}
+
+void HelperThread::post(Task task, void* ctx) {
+  task_ = task;
+  ctx_ = ctx;
+  error_ = nullptr;
+  state_.store(kPosted, std::memory_order_release);
+  { const std::lock_guard<std::mutex> lock(mutex_); }  // pairs with the helper's predicate check
+  posted_.notify_one();
+}
+
+std::exception_ptr HelperThread::join() {
+  int expected = kPosted;
+  if (state_.compare_exchange_strong(expected, kIdle, std::memory_order_acq_rel)) {
+    // Not picked up: run it here.
+    std::exception_ptr error;
+    try {
+      task_(ctx_);
+    } catch (...) {
+      error = std::current_exception();
+    }
+    return error;
+  }
+  auto done = [this] { return state_.load(std::memory_order_acquire) == kDone; };
+  if (!spin_until(done)) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    done_.wait(lock, done);
+  }
+  state_.store(kIdle, std::memory_order_relaxed);
+  return std::exchange(error_, nullptr);
+}
+
+void HelperThread::loop() {
+  auto wake = [this] { return stop_.load(std::memory_order_acquire) || state_.load(std::memory_order_acquire) == kPosted; };
+  for (;;) {
+    if (!spin_until(wake)) {
+      std::unique_lock<std::mutex> lock(mutex_);
+      posted_.wait(lock, wake);
+    }
+    if (stop_.load(std::memory_order_acquire)) return;
+    int expected = kPosted;
+    if (!state_.compare_exchange_strong(expected, kRunning, std::memory_order_acq_rel)) continue;  // taken back
+    try {
+      task_(ctx_);
+    } catch (...) {
+      error_ = std::current_exception();
+    }
+    tasks_on_helper_.fetch_add(1, std::memory_order_relaxed);
+    state_.store(kDone, std::memory_order_release);
+    { const std::lock_guard<std::mutex> lock(mutex_); }
+    done_.notify_one();
+  }
+}
+
+}  // namespace ea
