@@ -11,16 +11,24 @@ Networks, built with ``energyaction.nn.make_denoiser_spec`` (exact spec printed 
     prior: x (20) ++ temb(t) (32) -> the same 256-wide trunk -> linear 20
 (width 256, depth 4 = four linear layers), float32, PyTorch-default initialisation (seeded).
 
+Threads. C++ core: the default ComposedField(parallel=True on a multi-core machine) evaluates the
+right arm on one persistent helper thread while the calling thread evaluates the prior and the
+left arm (2 threads); the single-thread figure (parallel=False) is printed too. PyTorch eager at
+batch 1 is timed twice, with its default intra-op thread pool (torch.get_num_threads(), printed;
+2 on the 2-core machine) and with 1 thread (on a loaded machine its 2-thread pool can be far
+slower); the ratios use the faster of the two in each repeat. The CFG-batched row runs with 1
+thread; at batch 256 the faster of the two thread counts is reported.
+
 Baseline: a hand-written PyTorch eager implementation of the identical computation (F.linear,
-F.mish, torch.cat; no per-layer interpreter) with the same weights, under torch.inference_mode,
-torch.set_num_threads(1) (the C++ core is single-threaded); its samples are checked against the
-C++ ones. A second PyTorch variant batches each arm's conditional and unconditional rows into one
-forward call (3 network calls per step instead of 5), as CFG implementations often do.
+F.mish, torch.cat; no per-layer interpreter) with the same weights, under torch.inference_mode;
+its samples are checked against the C++ ones. A second PyTorch variant batches each arm's
+conditional and unconditional rows into one forward call (3 network calls per step instead of
+5), as CFG implementations often do.
 
 Run: ``python benchmarks/bench_denoise.py`` (installed package, or ENERGYACTION_CORE_DIR +
 PYTHONPATH=python for a development build). Prints µs/action for each, the ratios, and batch-256
 throughput. Goals (2-core dev machine):
->= 10x faster than PyTorch eager and <= 200 µs per action.
+>= 10x faster than PyTorch eager and <= 200 µs per action (C++ default vs the faster PyTorch eager).
 """
 from __future__ import annotations
 
@@ -126,7 +134,8 @@ def main(argv=None):
 
     import torch
 
-    torch.set_num_threads(1)
+    load_before = os.getloadavg()[0]
+    torch_threads = torch.get_num_threads()  # default intra-op pool, left as is
     arm_spec, prior_spec, nets = build()
     print("arm spec:  ", " -> ".join(f"{L['type']}" + (f"[{L['out_features']}]" if L["type"] == "linear" else "")
                                     for L in arm_spec if L["type"] not in ("input",)))
@@ -134,7 +143,9 @@ def main(argv=None):
           f"{nets['left'].num_parameters} params. prior: x {PRIOR_DIM} + temb {TEMB} -> {HIDDEN} x{DEPTH - 1} -> "
           f"{PRIOR_DIM}; {nets['prior'].num_parameters} params")
     left, right, prior = (D.FlowPolicy(nets[k]) for k in ("left", "right", "prior"))
-    field = ComposedField(left, right, prior)
+    field = ComposedField(left, right, prior)  # default: parallel on a multi-core machine
+    single = ComposedField(left, right, prior, parallel=False)
+    cpp_threads = 2 if field.parallel else 1
     tc = TorchComposed(nets, torch)
 
     rng = np.random.default_rng(0)
@@ -144,6 +155,7 @@ def main(argv=None):
 
     # Same computation: C++ and PyTorch samples agree (float32 rounding only).
     ref = D.sample_flow(field, STEPS, x0=x0, cond=cond).samples
+    assert np.array_equal(ref, D.sample_flow(single, STEPS, x0=x0, cond=cond).samples), "parallel != sequential"
     with torch.inference_mode():
         for batched in (False, True):
             diff = np.abs(tc.sample(x0_t, cond_t, batched).double().numpy() - ref).max()
@@ -153,58 +165,90 @@ def main(argv=None):
     core_sample = _core.denoise.sample_flow
     default_prior = ComposedField(left, right)  # no bimanual prior, unit weights: 2 MLP calls per step
     runs = {
-        "cpp_inner": None,
+        "cpp_inner": field,
+        "cpp_inner_1t": single,
         "cpp_raw": lambda: core_sample(field, x0, cond, STEPS),
         "cpp": lambda: D.sample_flow(field, STEPS, x0=x0, cond=cond),
+        "cpp_1t": lambda: D.sample_flow(single, STEPS, x0=x0, cond=cond),
         "cpp_default_prior": lambda: D.sample_flow(default_prior, STEPS, x0=x0, cond=cond),
-        "torch": lambda: tc.sample(x0_t, cond_t, False),
+        "torch_1t": lambda: tc.sample(x0_t, cond_t, False),
         "torch_batched": lambda: tc.sample(x0_t, cond_t, True),
+        "torch": lambda: tc.sample(x0_t, cond_t, False),
     }
+    # PyTorch threads per row: "torch" runs with the default intra-op pool, the others with 1 thread.
+    row_threads = {k: (torch_threads if k == "torch" else 1) for k in runs if k.startswith("torch")}
     # Interleave the contenders repeat by repeat (the shared machine's speed drifts), median per call.
     per = {k: [] for k in runs}
-    ratios = []
+    ratios, ratios_1t = [], []
     with torch.inference_mode():
         for _ in range(args.repeats):
             block = {}
             for k, fn in runs.items():
-                if fn is None:
-                    block[k] = statistics.median(core_sample(field, x0, cond, STEPS).wall_time_us
+                if not callable(fn):
+                    block[k] = statistics.median(core_sample(fn, x0, cond, STEPS).wall_time_us
                                                  for _ in range(args.calls))
+                elif k in row_threads:
+                    torch.set_num_threads(row_threads[k])
+                    block[k] = time_per_call(fn, max(args.calls // (4 if row_threads[k] == 1 else 20), 5), 1)
+                    torch.set_num_threads(torch_threads)
                 else:
-                    block[k] = time_per_call(fn, args.calls if k.startswith("cpp") else max(args.calls // 4, 10), 1)
+                    block[k] = time_per_call(fn, args.calls, 1)
                 per[k].append(block[k])
-            ratios.append(block["torch"] / block["cpp"])
+            # Baseline of the ratios: the faster PyTorch eager configuration of this repeat.
+            best_torch = min(block["torch"], block["torch_1t"])
+            ratios.append(best_torch / block["cpp"])
+            ratios_1t.append(best_torch / block["cpp_1t"])
     med = {k: statistics.median(v) for k, v in per.items()}
     ratio = statistics.median(ratios)
 
     print(f"\nbatch 1, {STEPS} Euler steps, 25 MLP evaluations per action "
           f"(µs/action, median of individually timed calls, {args.repeats} interleaved repeats)")
-    print(f"  C++ core, inside C++ (SampleResult.wall_time_us)        {med['cpp_inner']:9.1f}")
-    print(f"  C++ core, Python call _core.denoise.sample_flow          {med['cpp_raw']:9.1f}")
-    print(f"  C++ core, energyaction.denoise.sample_flow (validated)    {med['cpp']:9.1f}")
-    print(f"  PyTorch eager, 5 network calls per step                  {med['torch']:9.1f}")
-    print(f"  PyTorch eager, cond/uncond batched (3 calls per step)    {med['torch_batched']:9.1f}")
-    print(f"  ratio PyTorch eager / C++ (validated call, per repeat)   {ratio:9.1f}x  "
+    print(f"threads: C++ default {cpp_threads} (parallel={field.parallel}: right arm on a helper thread), "
+          f"C++ single 1 (parallel=False); PyTorch {torch_threads} (its default intra-op threads) and 1")
+    print(f"  C++ core, default, inside C++ (SampleResult.wall_time_us)   {med['cpp_inner']:9.1f}")
+    print(f"  C++ core, single thread, inside C++                        {med['cpp_inner_1t']:9.1f}")
+    print(f"  C++ core, default, Python call _core.denoise.sample_flow   {med['cpp_raw']:9.1f}")
+    print(f"  C++ core, default, energyaction.denoise.sample_flow        {med['cpp']:9.1f}")
+    print(f"  C++ core, single thread, energyaction.denoise.sample_flow  {med['cpp_1t']:9.1f}")
+    print(f"  PyTorch eager, 5 network calls per step, {torch_threads} threads (default) {med['torch']:9.1f}")
+    print(f"  PyTorch eager, 5 network calls per step, 1 thread            {med['torch_1t']:9.1f}")
+    print(f"  PyTorch eager, cond/uncond batched (3 calls), 1 thread        {med['torch_batched']:9.1f}")
+    print("  (ratios below: the faster of the two PyTorch eager rows, per repeat, over C++)")
+    print(f"  ratio PyTorch eager / C++ default (validated, per repeat)  {ratio:9.1f}x  "
           f"(range {min(ratios):.1f}-{max(ratios):.1f})")
-    print(f"  ratio PyTorch batched-CFG / C++                          {med['torch_batched'] / med['cpp']:9.1f}x")
-    print(f"  [info] C++ default prior (10 MLP evaluations/action)     {med['cpp_default_prior']:9.1f}")
+    print(f"  ratio PyTorch eager / C++ single thread                    {statistics.median(ratios_1t):9.1f}x")
+    print(f"  ratio PyTorch batched-CFG / C++ default                    {med['torch_batched'] / med['cpp']:9.1f}x")
+    print(f"  [info] C++ default prior (10 MLP evaluations/action)       {med['cpp_default_prior']:9.1f}")
     met = ratio >= 10 and med["cpp"] <= 200
-    print(f"  goal >= 10x and <= 200 µs/action: {'met' if met else 'NOT met'}")
+    print(f"  goal >= 10x and <= 200 µs/action (C++ default vs PyTorch eager): {'met' if met else 'NOT met'}")
 
     B = 256
     xb = rng.standard_normal((B, PRIOR_DIM))
     cb = rng.standard_normal((B, 2 * ARM_COND))
     xb_t, cb_t = torch.from_numpy(xb).float(), torch.from_numpy(cb).float()
     cpp_b = time_per_call(lambda: D.sample_flow(field, STEPS, x0=xb, cond=cb), 5, args.repeats)
+    cpp_b1 = time_per_call(lambda: D.sample_flow(single, STEPS, x0=xb, cond=cb), 5, args.repeats)
+
+    def torch_best(batched):
+        """(µs per call, threads) of the faster of PyTorch's default pool and 1 thread."""
+        out = []
+        for n in sorted({1, torch_threads}):
+            torch.set_num_threads(n)
+            out.append((time_per_call(lambda: tc.sample(xb_t, cb_t, batched), 3, 3), n))
+        torch.set_num_threads(torch_threads)
+        return min(out)
+
     with torch.inference_mode():
-        t_b = time_per_call(lambda: tc.sample(xb_t, cb_t, False), 5, args.repeats)
-        t_bb = time_per_call(lambda: tc.sample(xb_t, cb_t, True), 5, args.repeats)
-    print(f"\nbatch {B} throughput (actions/s; 1 thread for both)")
-    print(f"  C++ core            {B / cpp_b * 1e6:12.0f}   ({cpp_b / B:.1f} µs/action)")
-    print(f"  PyTorch eager       {B / t_b * 1e6:12.0f}   ({t_b / B:.1f} µs/action)")
-    print(f"  PyTorch batched CFG {B / t_bb * 1e6:12.0f}   ({t_bb / B:.1f} µs/action)")
+        t_b, n_b = torch_best(False)
+        t_bb, n_bb = torch_best(True)
+    print(f"\nbatch {B} throughput (actions/s; PyTorch: the faster of {torch_threads} threads and 1)")
+    print(f"  C++ core, default ({cpp_threads} threads) {B / cpp_b * 1e6:12.0f}   ({cpp_b / B:.1f} µs/action)")
+    print(f"  C++ core, 1 thread        {B / cpp_b1 * 1e6:12.0f}   ({cpp_b1 / B:.1f} µs/action)")
+    print(f"  PyTorch eager ({n_b} thr)     {B / t_b * 1e6:12.0f}   ({t_b / B:.1f} µs/action)")
+    print(f"  PyTorch batched CFG ({n_bb} thr) {B / t_bb * 1e6:9.0f}   ({t_bb / B:.1f} µs/action)")
     print(f"  ratio C++ / PyTorch eager {t_b / cpp_b:.2f}x")
-    print(f"\nload average during the run: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print(f"\nload average (1 min): {load_before:.2f} before the run, {os.getloadavg()[0]:.2f} after it "
+          f"(this benchmark itself adds up to 2), on {os.cpu_count()} cores")
     return 0
 
 

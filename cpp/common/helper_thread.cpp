@@ -35,13 +35,17 @@ HelperThread::~HelperThread() {
 template <typename Ready>
 bool HelperThread::spin_until(Ready&& ready) const {
   using Clock = std::chrono::steady_clock;
-  const auto deadline = Clock::now() + std::chrono::microseconds(kSpinMicroseconds);
+  const auto start = Clock::now();
+  const auto polite = start + std::chrono::microseconds(kPauseOnlyMicroseconds);
+  const auto deadline = start + std::chrono::microseconds(kSpinMicroseconds);
   for (;;) {
     for (int i = 0; i < 32; ++i) {
       if (ready()) return true;
       cpu_relax();
     }
-    if (Clock::now() >= deadline) return ready();
+    const auto now = Clock::now();
+    if (now >= deadline) return ready();
+    if (now >= polite) std::this_thread::yield();  // let other runnable threads have this core
   }
 }
 

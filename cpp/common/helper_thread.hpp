@@ -11,15 +11,18 @@
 namespace ea {
 
 /// One persistent helper thread that runs one task at a time for its owner. run(main, side) runs
-/// side() on the helper and main() on the caller, and returns once both have finished. The helper
-/// spins briefly (kSpinMicroseconds) for the next task, then sleeps on a condition variable, so an
-/// idle owner costs no CPU. If the helper has not picked side() up by the time main() returns (a
+/// side() on the helper and main() on the caller, and returns once both have finished. Either side
+/// busy-waits briefly for the other (pause-spinning for kPauseOnlyMicroseconds, then spinning with
+/// std::this_thread::yield() up to kSpinMicroseconds, so other runnable threads get the core),
+/// then sleeps on a condition variable, so an idle owner costs no CPU. If the helper has not picked side() up by the time main() returns (a
 /// loaded machine, a freshly woken or, after fork(), absent helper), the caller runs side() itself:
 /// a call never waits for the helper to be scheduled. One caller at a time (the owner serialises).
 class HelperThread {
  public:
   /// How long either side busy-waits before blocking, microseconds.
   static constexpr int kSpinMicroseconds = 100;
+  /// Initial part of the busy-wait without yielding, microseconds.
+  static constexpr int kPauseOnlyMicroseconds = 10;
 
   HelperThread();
   /// Stops and joins the helper (detaches it in a fork()ed child, where it does not exist).

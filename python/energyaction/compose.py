@@ -51,7 +51,10 @@ class ComposedField(FieldMixin, _core.compose.ComposedField):
             raise ValueError("left: expected a field, got None")
         if right is None:
             raise ValueError("right: expected a field, got None")
-        super().__init__(as_field(left), as_field(right), None if prior is None else as_field(prior),
+        # One adapter per object, so an object passed for both arms is recognised as one field.
+        left_field = as_field(left)
+        right_field = left_field if right is left else as_field(right)
+        super().__init__(left_field, right_field, None if prior is None else as_field(prior),
                          _real("w_left", w_left), _real("w_right", w_right),
                          None if parallel is None else _flag("parallel", parallel))
 

@@ -1,0 +1,128 @@
+"""ComposedField(parallel=...): the right arm on a helper thread, bit-identical to sequential,
+exceptions (Python ones included) reaching the caller, Python fields running concurrently."""
+import threading
+
+import numpy as np
+import pytest
+
+from energyaction import denoise as D
+from energyaction import nn
+from energyaction.compose import ComposedField
+
+
+def net(dim, cond_dim, seed):
+    spec = nn.make_denoiser_spec(dim, cond_dim=cond_dim, hidden=48, depth=3, time_embed_dim=8, activation="mish")
+    return nn.Network(spec, nn.init_weights(spec, seed=seed))
+
+
+@pytest.fixture(scope="module")
+def policies():
+    return D.FlowPolicy(net(10, 6, 1)), D.FlowPolicy(net(10, 5, 2)), D.FlowPolicy(net(20, 0, 3))
+
+
+class MeanArm:
+    """Python arm (dim 2, cond_dim 0): v = m - x. The left one waits (up to 10 s) until the right
+    one has started, so a call returns quickly only if both ran concurrently on two threads."""
+
+    def __init__(self, m, meet, is_right, error=None):
+        self.m, self.meet, self.is_right, self.error = np.asarray(m, float), meet, is_right, error
+        self.dim, self.cond_dim = 2, 0
+        self.threads = set()
+
+    def evaluate(self, x, s, cond, use_condition):
+        self.threads.add(threading.get_ident())
+        if self.is_right:
+            self.meet.set()
+        else:
+            assert self.meet.wait(10), "right arm never started concurrently"
+        if self.error is not None:
+            raise self.error
+        v = self.m - x
+        return x + (1 - s) * v, x - s * v, v
+
+
+def test_parallel_is_bit_identical_to_sequential(policies, rng):
+    left, right, prior = policies
+    for kw in ({"prior": prior}, {"prior": prior, "w_left": 0.3, "w_right": 1.7}, {}, {"w_right": 0.5}):
+        seq = ComposedField(left, right, parallel=False, **kw)
+        par = ComposedField(left, right, parallel=True, **kw)
+        assert not seq.parallel and par.parallel
+        for batch in (1, 5, 40):
+            x0, cond = rng.standard_normal((batch, 20)), rng.standard_normal((batch, 11))
+            for use_condition in (True, False):
+                a = D.sample_flow(seq, 5, x0=x0, cond=cond, use_condition=use_condition).samples
+                b = D.sample_flow(par, 5, x0=x0, cond=cond, use_condition=use_condition).samples
+                np.testing.assert_array_equal(a, b)
+            for ea, eb in zip(seq.evaluate(x0, 0.4, cond), par.evaluate(x0, 0.4, cond)):
+                np.testing.assert_array_equal(ea, eb)
+        assert seq.helper_evaluations == 0
+
+
+def test_default_and_toggle(policies, rng):
+    left, right, prior = policies
+    c = ComposedField(left, right, prior)
+    assert c.parallel == ComposedField.default_parallel()
+    x0, cond = rng.standard_normal((1, 20)), rng.standard_normal((1, 11))
+    ref = D.sample_flow(c, 5, x0=x0, cond=cond).samples
+    for on in (False, True, np.bool_(False)):
+        c.parallel = on
+        assert c.parallel == bool(on)
+        np.testing.assert_array_equal(D.sample_flow(c, 5, x0=x0, cond=cond).samples, ref)
+
+
+def test_python_fields_run_concurrently():
+    meet = threading.Event()
+    left, right = MeanArm([1.0, 2.0], meet, False), MeanArm([-1.0, 0.5], meet, True)
+    c = ComposedField(left, right, parallel=True)
+    x = np.array([[0.1, 0.2, 0.3, 0.4]])
+    _, _, v = c.evaluate(x, 0.5)
+    np.testing.assert_allclose(v, [[0.9, 1.8, -1.3, 0.1]])
+    assert left.threads == {threading.get_ident()}
+    assert right.threads and threading.get_ident() not in right.threads
+    assert c.helper_evaluations == 1
+    meet.set()  # from here on the arms need not meet
+    seq = ComposedField(left, right, parallel=False)
+    np.testing.assert_array_equal(D.sample_flow(c, 4, x0=x).samples, D.sample_flow(seq, 4, x0=x).samples)
+
+
+@pytest.mark.parametrize("left_raises", [False, True])
+def test_python_exception_on_the_helper_reaches_the_caller(left_raises):
+    meet = threading.Event()
+    left = MeanArm([1.0, 2.0], meet, False, KeyError("left broke") if left_raises else None)
+    right = MeanArm([-1.0, 0.5], meet, True, ZeroDivisionError("right broke"))
+    c = ComposedField(left, right, prior=D.GaussianField(np.zeros(4), np.eye(4)), parallel=True)
+    # Both arms run to completion; the caller's (left) exception wins when both raise.
+    with pytest.raises(KeyError if left_raises else ZeroDivisionError, match="left broke" if left_raises else "right broke"):
+        c.evaluate(np.zeros((2, 4)), 0.3)
+    assert threading.get_ident() not in right.threads
+    meet.set()
+    with pytest.raises(KeyError if left_raises else ZeroDivisionError):
+        D.sample_flow(c, 3, batch_size=2)
+
+
+def test_same_object_for_both_arms(policies, rng):
+    left, _, prior = policies
+    x0, cond = rng.standard_normal((2, 20)), rng.standard_normal((2, 12))
+    same = ComposedField(left, left, prior, w_left=0.5, parallel=True)
+    twin = ComposedField(left, D.FlowPolicy(left.network), prior, w_left=0.5, parallel=True)
+    a = D.sample_flow(same, 5, x0=x0, cond=cond).samples
+    np.testing.assert_allclose(a, D.sample_flow(twin, 5, x0=x0, cond=cond).samples, atol=1e-6)
+    assert same.helper_evaluations == 0  # same object: sequential
+
+    meet = threading.Event()
+    meet.set()
+    arm = MeanArm([1.0, 2.0], meet, False)
+    c = ComposedField(arm, arm, parallel=True)
+    _, _, v = c.evaluate(np.zeros((1, 4)), 0.5)
+    np.testing.assert_allclose(v, [[1.0, 2.0, 1.0, 2.0]])
+    assert c.helper_evaluations == 0 and arm.threads == {threading.get_ident()}
+
+
+def test_parallel_validation(policies):
+    left, right, _ = policies
+    for bad in ("yes", 1, 0.0):
+        with pytest.raises(ValueError, match="^parallel"):
+            ComposedField(left, right, parallel=bad)
+    c = ComposedField(left, right)
+    with pytest.raises(ValueError, match="^parallel"):
+        c.parallel = "off"
