@@ -12,6 +12,8 @@ using ea::compose::ComposedField;
 using ea::denoise::Field;
 
 namespace {
+using release_gil = py::call_guard<py::gil_scoped_release>;
+
 py::object field_or_none(const ea::denoise::FieldPtr& f) {
   if (!f) return py::none();
   auto mutable_ptr = std::const_pointer_cast<Field>(f);
@@ -46,8 +48,11 @@ void bind_compose(py::module_& m) {
       .def_property_readonly("prior", [](const ComposedField& c) { return field_or_none(c.prior()); })
       .def_property_readonly("w_left", &ComposedField::w_left)
       .def_property_readonly("w_right", &ComposedField::w_right)
-      .def("set_weights", &ComposedField::set_weights, py::arg("w_left"), py::arg("w_right"))
-      .def_property("parallel", &ComposedField::parallel, &ComposedField::set_parallel)
-      .def_property_readonly("helper_evaluations", &ComposedField::helper_evaluations)
+      // These lock the field, which an evaluation in another thread may hold while its Python arm
+      // waits for the GIL: release the GIL first.
+      .def("set_weights", &ComposedField::set_weights, py::arg("w_left"), py::arg("w_right"), release_gil())
+      .def_property("parallel", py::cpp_function(&ComposedField::parallel, release_gil()),
+                    py::cpp_function(&ComposedField::set_parallel, release_gil()))
+      .def_property_readonly("helper_evaluations", py::cpp_function(&ComposedField::helper_evaluations, release_gil()))
       .def_static("default_parallel", &ComposedField::default_parallel);
 }

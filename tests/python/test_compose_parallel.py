@@ -126,3 +126,28 @@ def test_parallel_validation(policies):
     c = ComposedField(left, right)
     with pytest.raises(ValueError, match="^parallel"):
         c.parallel = "off"
+
+
+def test_setters_do_not_deadlock_with_a_python_arm_waiting_for_the_gil():
+    entered, gate = threading.Event(), threading.Event()
+
+    class SlowArm(MeanArm):
+        def evaluate(self, x, s, cond, use_condition):
+            entered.set()
+            assert gate.wait(10)
+            return super().evaluate(x, s, cond, use_condition)
+
+    meet = threading.Event()
+    meet.set()
+    c = ComposedField(SlowArm([1.0, 2.0], meet, False), MeanArm([0.0, 0.0], meet, True), parallel=True)
+    worker = threading.Thread(target=c.evaluate, args=(np.zeros((1, 4)), 0.5))
+    worker.start()
+    assert entered.wait(10)
+    # The evaluation holds the field's lock; these calls wait for it without holding the GIL, so the
+    # timer thread can still open the gate.
+    threading.Timer(0.2, gate.set).start()
+    c.set_weights(1.0, 2.0)
+    c.parallel = True
+    assert c.parallel and c.helper_evaluations == 1 and c.weights == (1.0, 2.0)
+    worker.join(10)
+    assert not worker.is_alive()
