@@ -263,7 +263,9 @@ def run_setup(setup: Sequence[str]) -> None:
 
 def _init_worker(setup: Sequence[str]):
     import torch
+    from .eval import models
     torch.set_num_threads(1)
+    models.COMPOSE_PARALLEL = False   # one core per worker: no helper thread in composed fields
     run_setup(setup)
 
 

@@ -23,6 +23,11 @@ from ..train.stages import TrainedPolicy, load_policy
 
 ALL_TERMS = tuple(range(6))
 
+#: ``parallel`` argument of every ComposedField built here (None: the machine default, i.e. the
+#: right arm on a helper thread when there is more than one core). Worker processes of a parallel
+#: experiment set it to False: each of them owns one core.
+COMPOSE_PARALLEL: Optional[bool] = None
+
 
 def _energy():
     from .. import energy
@@ -103,7 +108,8 @@ class ModelSet:
     def composed(self, with_prior: bool = True):
         from ..compose import ComposedField
         return self._get(("composed", with_prior), lambda: ComposedField(
-            self.field("left"), self.field("right"), self.field("prior") if with_prior else None))
+            self.field("left"), self.field("right"), self.field("prior") if with_prior else None,
+            parallel=COMPOSE_PARALLEL))
 
     def weight_network(self, terms: Sequence[int] = ALL_TERMS, learned: bool = True):
         """C++ weight network over ``terms`` (learned MLP when trained, else uniform)."""
