@@ -129,3 +129,35 @@ def test_process_parallel_run_equals_serial_run(tmp_path):
     for a, b in zip(sorted(serial["records"], key=key), sorted(parallel["records"], key=key)):
         assert (a["episode_success"], a["steps"]) == (b["episode_success"], b["steps"])
     assert len(serial["records"]) == 4
+
+
+def test_worker_processes_compose_without_helper_thread(monkeypatch, tmp_path):
+    """Experiment workers own one core each: their ModelSet builds composed fields with parallel=False."""
+    import numpy as np
+    from energyaction import denoise
+    from energyaction import experiment as experiment_module
+    from energyaction.eval import models as models_module
+
+    class Exported:
+        def __init__(self, seed):
+            self.seed = seed
+
+        def export(self):
+            return denoise.GaussianField(np.full(10, 0.1 * self.seed), np.eye(10))
+
+    monkeypatch.setattr(models_module, "COMPOSE_PARALLEL", None)
+    make = lambda: models_module.ModelSet(tmp_path, Exported(1), Exported(2), None, None, None, {})
+    assert make().composed(with_prior=False).parallel == denoise_default_parallel()
+    import torch
+    threads = torch.get_num_threads()
+    try:
+        experiment_module._init_worker([])
+    finally:
+        torch.set_num_threads(threads)
+    assert models_module.COMPOSE_PARALLEL is False
+    assert make().composed(with_prior=False).parallel is False
+
+
+def denoise_default_parallel():
+    from energyaction.compose import ComposedField
+    return bool(ComposedField.default_parallel())
