@@ -161,3 +161,18 @@ def test_worker_processes_compose_without_helper_thread(monkeypatch, tmp_path):
 def denoise_default_parallel():
     from energyaction.compose import ComposedField
     return bool(ComposedField.default_parallel())
+
+
+def test_model_set_coordination_overrides(tmp_path):
+    """Safety-distance ablations: overrides reach every coordination energy; bad ones fail at load."""
+    import pytest as _pytest
+    from energyaction.eval import models as models_module
+
+    ms = models_module.ModelSet(tmp_path, None, None, None, None, None, {}, {"d_ee": 0.001, "d_joint": 0.001})
+    params = ms.coordination().params
+    assert params.d_ee == 0.001 and params.d_joint == 0.001
+    assert models_module.ModelSet(tmp_path, None, None, None, None, None, {}).coordination().params.d_ee == 0.15
+    with _pytest.raises(ValueError, match="coordination"):
+        models_module.ModelSet.load(tmp_path, coordination={"d_eee": 0.1})
+    with _pytest.raises(ValueError, match="d_ee"):
+        models_module.ModelSet.load(tmp_path, coordination={"d_ee": float("nan")})

@@ -33,6 +33,10 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=None, help="fixed-step sampling steps (default: kind's)")
     p.add_argument("--gamma-max", type=float, default=0.03, help="peak coordination guidance (default 0.03)")
     p.add_argument("--k-max", type=int, default=5, help="step cap of Algorithms 1-2 (default 5)")
+    p.add_argument("--d-ee", type=float, default=None,
+                   help="end-effector safety distance of E_ee, m (default: energy module's, 0.15)")
+    p.add_argument("--d-joint", type=float, default=None,
+                   help="joint-space safety distance of E_joint, rad (default: energy module's, 0.12)")
     p.add_argument("--uniform-weights", action="store_true", help="uniform coordination weights (no trained MLP)")
     p.add_argument("--out", default=None, help="output folder (default <models>/eval)")
     p.add_argument("--no-progress", action="store_true")
@@ -50,9 +54,10 @@ def run(args: argparse.Namespace) -> int:
     seeds_cfg = ExperimentConfig(bimanual_tasks=args.tasks, episodes=args.episodes, eval_seed=args.eval_seed,
                                  methods=methods)
     out = Path(args.out or Path(args.models) / "eval")
+    coordination = {k: v for k, v in (("d_ee", args.d_ee), ("d_joint", args.d_joint)) if v is not None}
     records = []
     for method in methods:
-        models = ModelSet.load(args.models, kinds=method_kinds(method, args.kind))
+        models = ModelSet.load(args.models, kinds=method_kinds(method, args.kind), coordination=coordination)
         actor = build_actor(method, models, MethodOptions(steps=args.steps, gamma_max=args.gamma_max, k_max=args.k_max,
                                                           learned_weights=not args.uniform_weights))
         for task in args.tasks:
@@ -61,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
             rec = record_from_episodes(method, task, args.demos, args.seed, eps)
             atomic_write(out / f"{method}__{task}.json", json.dumps(rec))
             records.append(rec)
-    summary = write_report(records, out, meta={"models": str(args.models)}, title="energyaction eval")
+    summary = write_report(records, out, meta={"models": str(args.models), "coordination": coordination,
+                                                     "steps": args.steps, "gamma_max": args.gamma_max}, title="energyaction eval")
     print(summary["markdown"])
     return 0
 

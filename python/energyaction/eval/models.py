@@ -78,10 +78,19 @@ class ModelSet:
     joint: Optional[TrainedPolicy]
     weights: Optional[TrainedWeights]
     calibration: Dict
+    #: CoordinationParams fields overriding the defaults in every coordination energy built here
+    #: (e.g. ``{"d_ee": 0.001, "d_joint": 0.001}`` for the paper's safety distances).
+    coordination_overrides: Dict = field(default_factory=dict)
     _cache: Dict = field(default_factory=dict, repr=False)
 
     @classmethod
-    def load(cls, folder, kinds: Tuple[str, str] = ("flow", "flow")) -> "ModelSet":
+    def load(cls, folder, kinds: Tuple[str, str] = ("flow", "flow"),
+             coordination: Optional[Mapping[str, object]] = None) -> "ModelSet":
+        overrides = dict(coordination or {})
+        try:
+            coordination_params(**overrides)   # unknown names / bad values fail here, not mid-run
+        except TypeError as e:
+            raise ValueError(f"coordination: expected CoordinationParams fields, got {sorted(overrides)} ({e})") from None
         folder = Path(folder)
         left = load_policy(folder / f"left_{kinds[0]}.pt")
         right = load_policy(folder / f"right_{kinds[1]}.pt")
@@ -90,7 +99,7 @@ class ModelSet:
         weights = load_coordination_weights(folder / "coord_weights.pt") \
             if (folder / "coord_weights.pt").exists() else None
         calib = json.loads((folder / "calibration.json").read_text()) if (folder / "calibration.json").exists() else {}
-        return cls(folder, left, right, prior, joint, weights, calib)
+        return cls(folder, left, right, prior, joint, weights, calib, overrides)
 
     # ------------------------------------------------------------------ cached C++ objects
     def _get(self, key, make):
@@ -119,7 +128,8 @@ class ModelSet:
 
     def coordination(self, terms: Sequence[int] = ALL_TERMS, learned: bool = True):
         return self._get(("coord", tuple(terms), learned),
-                         lambda: coordination_energy(self.weight_network(terms, learned)))
+                         lambda: coordination_energy(self.weight_network(terms, learned),
+                                                     **self.coordination_overrides))
 
     def guided(self, terms: Sequence[int] = ALL_TERMS, learned: bool = True, gamma_max: Optional[float] = None):
         return self._get(("guided", tuple(terms), learned, gamma_max), lambda: _energy().GuidedField(
