@@ -45,10 +45,12 @@ Field = _d.Field
 
 
 # ---------------------------------------------------------------------- validation helpers
-def _float_array(name: str, value: Any, ndim: int) -> np.ndarray:
-    """float64 C-contiguous copy of a real floating array of rank ``ndim``; ValueError naming ``name``."""
+def _float_array(name: str, value: Any, ndim: int, check_finite: bool = True) -> np.ndarray:
+    """float64 C-contiguous copy of a real floating array of rank ``ndim``; ValueError naming ``name``.
+    ``check_finite=False`` skips the NaN/Inf scan of an array that is already float64 and
+    C-contiguous, for callers whose C++ side checks finiteness itself (the samplers)."""
     if type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == ndim and value.flags.c_contiguous:
-        if not np.isfinite(value).all():
+        if check_finite and not np.isfinite(value).all():
             raise ValueError(f"{name}: expected finite values (found NaN or Inf)")
         return value
     if value is None:
@@ -66,8 +68,9 @@ def _float_array(name: str, value: Any, ndim: int) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
-def _matrix(name: str, value: Any, rows: Optional[int] = None, cols: Optional[int] = None) -> np.ndarray:
-    a = _float_array(name, value, 2)
+def _matrix(name: str, value: Any, rows: Optional[int] = None, cols: Optional[int] = None,
+            check_finite: bool = True) -> np.ndarray:
+    a = _float_array(name, value, 2, check_finite)
     if (rows is not None and a.shape[0] != rows) or (cols is not None and a.shape[1] != cols):
         want = f"({'B' if rows is None else rows}, {'D' if cols is None else cols})"
         raise ValueError(f"{name}: expected shape {want}, got {a.shape}")
@@ -117,9 +120,9 @@ def _seed(value: Any) -> int:
     return v
 
 
-def _condition(cond: Any, cond_dim: int, batch: int, use_condition: bool) -> np.ndarray:
+def _condition(cond: Any, cond_dim: int, batch: int, use_condition: bool, check_finite: bool = True) -> np.ndarray:
     """(B, cond_dim) float64 condition; a 1-D (cond_dim,) or one-row (1, cond_dim) condition is
-    broadcast to all rows."""
+    broadcast to all rows. ``check_finite`` as in :func:`_float_array`."""
     if not use_condition or cond_dim == 0:
         if use_condition and cond is not None:
             c = np.asarray(cond)
@@ -134,7 +137,7 @@ def _condition(cond: Any, cond_dim: int, batch: int, use_condition: bool) -> np.
     if c.ndim == 1:
         c = _vector("cond", c, cond_dim)
         return np.ascontiguousarray(np.broadcast_to(c, (batch, cond_dim)))
-    return _matrix("cond", c, batch, cond_dim)
+    return _matrix("cond", c, batch, cond_dim, check_finite)
 
 
 def as_field(field: Any) -> "Field":
@@ -401,7 +404,9 @@ def _sampler_inputs(field, cond, x0, batch_size, seed, use_condition):
     if batch_size is not None:
         batch_size = _int("batch_size", batch_size, 1)
     if x0 is not None:
-        x0 = _matrix("x0", x0, cols=f.dim)
+        # The C++ samplers check x0 and cond for NaN/Inf themselves (ValueError naming them), so
+        # ready float64 arrays skip the second scan here.
+        x0 = _matrix("x0", x0, cols=f.dim, check_finite=False)
         if x0.shape[0] < 1:
             raise ValueError("x0: expected at least one row")
         if batch_size is not None and batch_size != x0.shape[0]:
@@ -413,7 +418,7 @@ def _sampler_inputs(field, cond, x0, batch_size, seed, use_condition):
             c = None if cond is None else np.asarray(cond)
             batch = c.shape[0] if (use_condition and c is not None and c.ndim == 2) else 1
         x0 = _d.standard_normal(batch, f.dim, seed)
-    return f, _condition(cond, f.cond_dim, batch, use_condition), x0, seed, use_condition
+    return f, _condition(cond, f.cond_dim, batch, use_condition, check_finite=False), x0, seed, use_condition
 
 
 def sample_flow(field, num_steps: int, *, cond=None, x0=None, batch_size: Optional[int] = None, seed: int = 0,
