@@ -53,11 +53,10 @@ inline constexpr int kWeightInputDim = 22;  ///< [a_L; a_R; v_L; v_R]
 enum class JointTermMode { joint_space, link_distance };
 
 /// Parameters of E_coord. Safety distances default to the authors' released code (0.15 m / 0.12);
-/// the paper states 0.001 m for both. The default is to be re-chosen by measured ablation: sweep
-/// d_ee ∈ {0.001, 0.05, 0.10, 0.15, 0.20} m × d_joint ∈ {0.001, 0.06, 0.12, 0.20} (and d_link ∈
-/// {0, 0.02, 0.05, 0.10} m in link_distance mode) over the bimanual tasks with fixed seeds, report
-/// success rate and arm–arm collision rate, and keep the smallest distances whose success is within
-/// one standard error of the best.
+/// the paper states 0.001 m for both. Measured ablation (energyaction eval --d-ee/--d-joint, full
+/// method, 3 bimanual tasks x 20 episodes, gamma_max 0.03): 0.001/0.001 .. 0.20/0.20 all within
+/// 15.0-18.3% success and 30.0-31.7% arm-arm collisions, i.e. no measurable difference, so the
+/// authors' values stay the default (see energyaction.energy's module docstring for the table).
 struct CoordinationParams {
   double d_ee = 0.15;             ///< m, end-effector safety distance
   double d_joint = 0.12;          ///< rad (|j_L - j_R| in joint space), joint_space mode

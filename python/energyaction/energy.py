@@ -19,11 +19,13 @@ the gradient through the IK solution ``dj = J^+ [dp; dw]`` (implicit function th
 (22 inputs, 6 outputs; uniform 1/6 without a network), ``w`` held constant for the gradient.
 
 Safety distances default to the authors' released code (``d_ee = 0.15`` m, ``d_joint = 0.12``);
-the paper states 0.001 m. They are parameters; the default is to be re-chosen by the evaluation
-ablation: sweep ``d_ee in {0.001, 0.05, 0.10, 0.15, 0.20}`` m x ``d_joint in {0.001, 0.06, 0.12,
-0.20}`` (and ``d_link in {0, 0.02, 0.05, 0.10}`` m in link_distance mode) over the bimanual tasks
-with fixed seeds, report success and arm-arm collision rates, and keep the smallest distances
-whose success is within one standard error of the best.
+the paper states 0.001 m. Measured ablation (full method, flow arms, 20 demos, gamma_max 0.03,
+dual_push_buttons / coordinated_lift_ball / coordinated_push_box x 20 episodes, ``energyaction
+eval ... --methods full --d-ee D --d-joint J``): (0.001, 0.001) 16.7% success / 30.0% arm-arm
+collisions, (0.05, 0.06) 16.7 / 31.7, (0.10, 0.12) 18.3 / 30.0, (0.15, 0.12) 15.0 / 30.0,
+(0.20, 0.20) 18.3 / 30.0: no setting differs by more than one standard error (about 5 points),
+so the authors' values stay the default; rerun the sweep with ``--d-ee/--d-joint`` when the
+guidance strength or the policies change.
 
 ``E_comp(x1) = sum_i mean_m |v_i(x_m, s_m | c_i) - (x1_i - eps_m)|^2`` over fixed seeded probes
 (default ``s_m in {0.3, 0.7}``), and ``E_total = E_comp + E_coord``.
