@@ -66,8 +66,9 @@ def run(args: argparse.Namespace) -> int:
             rec = record_from_episodes(method, task, args.demos, args.seed, eps)
             atomic_write(out / f"{method}__{task}.json", json.dumps(rec))
             records.append(rec)
-    summary = write_report(records, out, meta={"models": str(args.models), "coordination": coordination,
-                                                     "steps": args.steps, "gamma_max": args.gamma_max}, title="energyaction eval")
+    meta = {"models": str(args.models), "coordination": coordination, "steps": args.steps,
+            "gamma_max": args.gamma_max}
+    summary = write_report(records, out, meta=meta, title="energyaction eval")
     print(summary["markdown"])
     return 0
 
