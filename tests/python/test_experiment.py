@@ -105,6 +105,12 @@ def test_cli_eval_command(study, tmp_path, capsys):
     out = capsys.readouterr().out
     assert "Independent unimanual" in out and (tmp_path / "ev" / "table.md").exists()
     assert cli.main(["eval", "--models", str(tmp_path / "missing"), "--tasks", "synthetic_bimanual_pick"]) == 2
+    # Safety-distance ablation flags reach the report's metadata.
+    assert cli.main(["eval", "--models", str(stage2_dir(cfg, 0, 10)), "--tasks", "synthetic_bimanual_pick",
+                     "--methods", "full", "--episodes", "1", "--d-ee", "0.001", "--d-joint", "0.001",
+                     "--out", str(tmp_path / "ab"), "--no-progress"]) == 0
+    meta = json.loads((tmp_path / "ab" / "results.json").read_text())["meta"]
+    assert meta["coordination"] == {"d_ee": 0.001, "d_joint": 0.001}
 
 
 @pytest.mark.slow
