@@ -1,5 +1,7 @@
 #include "nn/network.hpp"
 
+#include <atomic>
+
 #include <unsupported/Eigen/SpecialFunctions>
 
 #include <cmath>
@@ -108,15 +110,17 @@ void linear_pair(const float* W, Index out, Index in, const float* x0, const flo
 }
 #endif
 
-// Y (B×out) = A (B×in) W^T for B ≤ kMaxSmallBatch, allocation-free.
-void linear_small(const RowMatrixXf& W, const float* a, Index B, float* y) {
+// Y (B×out) = A W^T for B ≤ kMaxSmallBatch, allocation-free; A's rows start `stride` floats
+// apart and their first W.cols() entries are used.
+void linear_small(const RowMatrixXf& W, const float* a, Index stride, Index B, float* y) {
   const Index out = W.rows(), in = W.cols();
   Index b = 0;
 #if defined(__AVX2__) && defined(__FMA__)
-  for (; b + 2 <= B; b += 2) linear_pair(W.data(), out, in, a + b * in, a + (b + 1) * in, y + b * out, y + (b + 1) * out);
+  for (; b + 2 <= B; b += 2)
+    linear_pair(W.data(), out, in, a + b * stride, a + (b + 1) * stride, y + b * out, y + (b + 1) * out);
 #endif
   for (; b < B; ++b)
-    Eigen::Map<Eigen::VectorXf>(y + b * out, out).noalias() = W * Eigen::Map<const Eigen::VectorXf>(a + b * in, in);
+    Eigen::Map<Eigen::VectorXf>(y + b * out, out).noalias() = W * Eigen::Map<const Eigen::VectorXf>(a + b * stride, in);
 }
 
 }  // namespace
@@ -324,6 +328,28 @@ Network::Network(std::vector<LayerSpec> layers, WeightMap weights)
     offsets_[k] = workspace_size_;
     workspace_size_ += static_cast<std::size_t>(widths_[k]);
   }
+  static std::atomic<std::uint64_t> next_id{1};
+  id_ = next_id++;
+  split_condition_layers();
+}
+
+void Network::split_condition_layers() {
+  if (cond_id_ < 0 || cond_dim_ == 0) return;
+  std::vector<int> producer(widths_.size(), -1);
+  for (std::size_t k = 0; k < ops_.size(); ++k) producer[ops_[k].out] = static_cast<int>(k);
+  for (Op& op : ops_) {
+    if (op.kind != Kind::Linear || producer[op.in[0]] < 0) continue;
+    const Op& src = ops_[producer[op.in[0]]];
+    if (src.kind != Kind::Concat || src.in.back() != cond_id_) continue;
+    const Index in = widths_[op.in[0]], C = cond_dim_, head = in - C;
+    if (head < 1) continue;
+    op.cond_tail = cond_dim_;
+    op.weight_head = op.weight.leftCols(head);
+    op.weight_cond = op.weight.rightCols(C);
+    op.cache_offset = cache_per_row_;
+    op.cache_slot = cache_slots_++;
+    cache_per_row_ += static_cast<std::size_t>(C + widths_[op.out]);
+  }
 }
 
 std::size_t Network::num_parameters() const {
@@ -332,17 +358,17 @@ std::size_t Network::num_parameters() const {
   return n;
 }
 
-Workspace Network::make_workspace() const { return Workspace(workspace_size_, 1); }
+Workspace Network::make_workspace() const { return Workspace(workspace_size_, 1, id_, cache_per_row_, cache_slots_); }
 
 Workspace Network::make_workspace(int max_rows) const {
   require(max_rows >= 1 && max_rows <= kMaxSmallBatch, "max_rows",
           "expected 1..." + std::to_string(kMaxSmallBatch) + ", got " + std::to_string(max_rows));
-  return Workspace(workspace_size_ * static_cast<std::size_t>(max_rows), max_rows);
+  return Workspace(workspace_size_ * static_cast<std::size_t>(max_rows), max_rows, id_, cache_per_row_, cache_slots_);
 }
 
 // ---------------------------------------------------------------------------------------- forward
 
-void Network::run(Index B, float* buf) const {
+void Network::run(Index B, float* buf, Workspace* ws) const {
   auto ptr = [&](int id) { return buf + B * static_cast<Index>(offsets_[id]); };
   for (const Op& op : ops_) {
     const Index w = widths_[op.out];
@@ -351,8 +377,29 @@ void Network::run(Index B, float* buf) const {
       case Kind::Linear: {
         const Index in = widths_[op.in[0]];
         const float* a = ptr(op.in[0]);
-        if (B <= kMaxSmallBatch) {
-          linear_small(op.weight, a, B, y);
+        if (ws != nullptr && op.cond_tail > 0) {
+          // y = W_head a[:, :in-C] + (W_cond cond + b), the bracket cached per row.
+          const Index C = op.cond_tail, head = in - C;
+          const std::size_t per_row = cache_per_row_;
+          for (Index r = 0; r < B; ++r) {
+            const float* c = a + r * in + head;
+            float* key = ws->cond_cache_.data() + static_cast<std::size_t>(r) * per_row + op.cache_offset;
+            float* value = key + C;
+            unsigned char& valid = ws->cache_valid_[static_cast<std::size_t>(r) * cache_slots_ + op.cache_slot];
+            if (!valid || !std::equal(c, c + C, key)) {
+              std::copy(c, c + C, key);
+              Eigen::Map<Eigen::VectorXf> v(value, w);
+              v.noalias() = op.weight_cond * Eigen::Map<const Eigen::VectorXf>(c, C);
+              if (op.bias.size()) v += op.bias;
+              valid = 1;
+            }
+          }
+          linear_small(op.weight_head, a, in, B, y);
+          for (Index r = 0; r < B; ++r)
+            Eigen::Map<Eigen::VectorXf>(y + r * w, w) += Eigen::Map<const Eigen::VectorXf>(
+                ws->cond_cache_.data() + static_cast<std::size_t>(r) * per_row + op.cache_offset + C, w);
+        } else if (B <= kMaxSmallBatch) {
+          linear_small(op.weight, a, in, B, y);
           if (op.bias.size()) RowMap(y, B, w).rowwise() += op.bias.transpose();
         } else {
           RowMap Y(y, B, w);
@@ -520,7 +567,7 @@ void Network::forward_rows(const float* x, const float* t, const float* cond, in
       cs[k] = cond[k];
     }
   }
-  run(B, buf);
+  run(B, buf, ws.owner_ == id_ ? &ws : nullptr);  // another network's workspace: no cache
   const float* o = buf + B * static_cast<Index>(offsets_[out_id_]);
   std::copy(o, o + B * output_dim_, out);
 }

@@ -92,6 +92,15 @@ struct Op {
   float eps = 1e-5f;              ///< layer_norm
   float scale_offset = 1.0f;      ///< film
   bool cos_first = false;         ///< time_embedding
+  /// linear fed by a concat whose last part is the `cond` input: that part's width C (else 0).
+  /// The small-batch path then computes weight_head · a[:in-C] + (weight_cond · cond + bias),
+  /// the bracket cached per workspace row while the row's condition stays the same (a sampler
+  /// re-evaluates a policy with one condition at every denoising step).
+  int cond_tail = 0;
+  RowMatrixXf weight_head;        ///< out×(in-C) = weight.leftCols(in-C)
+  RowMatrixXf weight_cond;        ///< out×C = weight.rightCols(C)
+  std::size_t cache_offset = 0;   ///< start of this op's [cond (C), value (out)] in a cache row
+  int cache_slot = 0;             ///< index among the cached ops (validity flags)
 };
 }  // namespace detail
 
@@ -108,9 +117,17 @@ class Workspace {
 
  private:
   friend class Network;
-  Workspace(std::size_t n, int max_rows) : buffer_(n, 0.0f), max_rows_(max_rows) {}
+  Workspace(std::size_t n, int max_rows, std::uint64_t owner, std::size_t cache_per_row, int cache_slots)
+      : buffer_(n, 0.0f),
+        max_rows_(max_rows),
+        owner_(owner),
+        cond_cache_(cache_per_row * static_cast<std::size_t>(max_rows), 0.0f),
+        cache_valid_(static_cast<std::size_t>(cache_slots) * static_cast<std::size_t>(max_rows), 0) {}
   std::vector<float> buffer_;
   int max_rows_ = 0;
+  std::uint64_t owner_ = 0;                 ///< id of the Network that made it (cache key)
+  std::vector<float> cond_cache_;           ///< per row: [cond, W_cond·cond + b] of each cached op
+  std::vector<unsigned char> cache_valid_;  ///< per row and cached op
 };
 
 /// Immutable compiled network; thread-safe to share (all mutable state lives in Workspace).
@@ -166,7 +183,9 @@ class Network {
   void load_inputs(const Eigen::Ref<const RowMatrixXf>& x, const Eigen::Ref<const Eigen::VectorXf>& t,
                    const Eigen::Ref<const RowMatrixXf>& cond, float* buf) const;
   /// Evaluate every op on B rows; tensor k occupies buf[B·offsets_[k] ...] as B×width row-major.
-  void run(Eigen::Index B, float* buf) const;
+  /// ws: the caller's workspace for the condition cache (small batches only), or nullptr.
+  void run(Eigen::Index B, float* buf, Workspace* ws = nullptr) const;
+  void split_condition_layers();
 
   std::vector<LayerSpec> layers_;
   WeightMap weights_;
@@ -177,6 +196,9 @@ class Network {
   int x_id_ = -1, t_id_ = -1, cond_id_ = -1, out_id_ = -1;
   int input_dim_ = 0, cond_dim_ = 0, output_dim_ = 0;
   bool uses_time_ = false;
+  std::uint64_t id_ = 0;             ///< unique per constructed network (workspace ownership)
+  std::size_t cache_per_row_ = 0;    ///< floats of the condition cache per row
+  int cache_slots_ = 0;              ///< number of ops using the condition cache
 };
 
 /// Options of denoiser_spec().

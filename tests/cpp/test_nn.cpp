@@ -564,3 +564,37 @@ TEST(NN, TimingReport) {
     EXPECT_TRUE(std::isfinite(out[0]));
   }
 }
+
+// The small-batch path caches the condition part of the first layer (concat [x, temb, cond] ->
+// linear) per workspace row; it must follow condition changes and never leak across networks.
+TEST(NN, ConditionCacheFollowsConditionChangesAndNetworks) {
+  ea::nn::DenoiserOptions o;
+  o.input_dim = 10;
+  o.cond_dim = 7;
+  o.hidden = 40;
+  o.depth = 3;
+  const auto spec = ea::nn::denoiser_spec(o);
+  const Network a(spec, ea::nn::init_weights(spec, 1)), b(spec, ea::nn::init_weights(spec, 2));
+  std::mt19937_64 gen(11);
+  const RowMatrixXf x = random(2, 10, gen);
+  const Eigen::VectorXf t = Eigen::VectorXf::Constant(2, 0.4f);
+  auto ws = a.make_workspace(2);
+  RowMatrixXf first, got(2, 10), ref;
+  for (int trial = 0; trial < 4; ++trial) {
+    // Conditions alternate between two values; row 1 is the dropped (zero) condition.
+    RowMatrixXf cond = RowMatrixXf::Zero(2, 7);
+    std::mt19937_64 cond_gen(trial % 2 == 0 ? 5 : 6);
+    cond.row(0) = random(1, 7, cond_gen);
+    a.forward(x, t, cond, ref);  // batched path, no cache
+    a.forward_rows(x.data(), t.data(), cond.data(), 2, got.data(), ws);
+    EXPECT_LT((got - ref).cwiseAbs().maxCoeff(), 1e-5f) << trial;
+    if (trial == 0) first = got;
+    if (trial == 2) EXPECT_EQ((got - first).cwiseAbs().maxCoeff(), 0.0f);  // cache hit == miss, bit for bit
+  }
+  // A workspace of another network with the same layout: correct for that network, no stale cache.
+  RowMatrixXf cond = random(2, 7, gen), ref_b;
+  a.forward_rows(x.data(), t.data(), cond.data(), 2, got.data(), ws);
+  b.forward(x, t, cond, ref_b);
+  b.forward_rows(x.data(), t.data(), cond.data(), 2, got.data(), ws);
+  EXPECT_LT((got - ref_b).cwiseAbs().maxCoeff(), 1e-5f);
+}
