@@ -9,9 +9,8 @@ EASIEST = "reach_target"
 
 
 def test_demo_defaults():
-    if len(tasks.names("bimanual")) < 3:
-        pytest.skip("fewer than 3 bimanual tasks registered")
     cfg = demo_config(out="x")
+    assert cfg.bimanual_tasks == ["dual_push_buttons", "coordinated_lift_ball", "coordinated_push_box"]
     assert len(cfg.bimanual_tasks) == 3 and set(cfg.bimanual_tasks) <= set(tasks.names("bimanual"))
     assert cfg.demos == [20] and cfg.methods == list(DEMO_METHODS) and cfg.out == "x"
     assert set(DEMO_METHODS) == {"joint", "independent", "full", "full_alg1"}
@@ -21,8 +20,7 @@ def test_demo_defaults():
 def test_expert_trained_policy_solves_the_easiest_task(tmp_path):
     """Stage 1 on 20 expert demos of reach_target (either arm), closed loop in Bullet on 10 fresh
     episodes: stated success rate >= 70%."""
-    if EASIEST not in tasks.names("unimanual"):
-        pytest.skip(f"{EASIEST} is not registered")
+    assert EASIEST in tasks.names("unimanual")
     from energyaction.collect import collect
     from energyaction.envs import make_env
     from energyaction.eval.methods import UnimanualActor
