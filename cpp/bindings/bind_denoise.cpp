@@ -226,6 +226,15 @@ void bind_denoise(py::module_& m) {
         },
         py::arg("field"), py::arg("x0"), py::arg("cond"), py::arg("num_steps"), py::arg("use_condition") = true,
         py::arg("record_trajectory") = false);
+  m.def("sample_flow_midpoint",
+        [](const py::object& field, const ConstRef& x0, const ConstRef& cond, int num_steps, bool use_condition,
+           bool record_trajectory) {
+          const auto f = as_field(field);
+          py::gil_scoped_release release;
+          return sample_flow_midpoint(*f, x0, cond, num_steps, use_condition, record_trajectory);
+        },
+        py::arg("field"), py::arg("x0"), py::arg("cond"), py::arg("num_steps"), py::arg("use_condition") = true,
+        py::arg("record_trajectory") = false);
   m.def("sample_ddim",
         [](const py::object& field, const DiffusionSchedule& schedule, const ConstRef& x0, const ConstRef& cond,
            int num_steps, double eta, const std::string& timestep_spacing, std::uint64_t seed, bool use_condition,

@@ -4,6 +4,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace ea {
 
@@ -11,6 +12,13 @@ namespace ea {
 using RowMatrixXd = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 /// Batch of row vectors, B×D, single precision (MLP runtime).
 using RowMatrixXf = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+/// std::vector on Eigen's aligned allocator (EIGEN_MAX_ALIGN_BYTES). Use it for every buffer
+/// that Eigen maps and reduces over (dot, sum, norm): vectorised reductions on a Map peel a
+/// scalar head up to the first aligned element, so with malloc's 16-byte alignment the summation
+/// order, and the last bits of the result, would vary from process to process.
+template <typename T>
+using AlignedVector = std::vector<T, Eigen::aligned_allocator<T>>;
 
 /// Throws std::invalid_argument (Python: ValueError) naming the argument when `ok` is false.
 inline void require(bool ok, const std::string& argument, const std::string& expected) {

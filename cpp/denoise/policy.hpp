@@ -39,8 +39,8 @@ class NetworkRunner {
   std::mutex mutex_;
   std::shared_ptr<const nn::Network> net_;
   nn::Workspace ws_;
-  std::vector<float> x1_, t1_, c1_, o1_;
-  std::vector<double> pair_out_;
+  AlignedVector<float> x1_, t1_, c1_, o1_;
+  AlignedVector<double> pair_out_;
   RowMatrixXf xf_, cf_, of_;
   Eigen::VectorXf tf_;
 };

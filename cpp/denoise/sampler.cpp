@@ -117,6 +117,41 @@ SampleResult sample_flow(const Field& field, const Eigen::Ref<const RowMatrixXd>
   return r;
 }
 
+SampleResult sample_flow_midpoint(const Field& field, const Eigen::Ref<const RowMatrixXd>& x0,
+                                  const Eigen::Ref<const RowMatrixXd>& cond, int num_steps, bool use_condition,
+                                  bool record_trajectory) {
+  const auto t0 = Clock::now();
+  check_sampler_inputs(field, x0, cond, use_condition);
+  check_num_steps(num_steps, 1);
+  SampleResult r;
+  r.samples = x0;
+  RowMatrixXd& x = r.samples;
+  RowMatrixXd x_mid;
+  FieldEval ev;
+  const double h = 1.0 / num_steps;
+  for (int i = 0; i < num_steps; ++i) {
+    const double s = double(i) / num_steps;
+    if (record_trajectory) {
+      r.trajectory.push_back(x);
+      r.trajectory_times.push_back(s);
+    }
+    field.evaluate(x, s, cond, use_condition, ev);
+    if (ev.v.rows() != x.rows() || ev.v.cols() != x.cols()) require_shape(ev.v, x.rows(), x.cols(), "field output v");
+    x_mid = x + (0.5 * h) * ev.v;
+    field.evaluate(x_mid, s + 0.5 * h, cond, use_condition, ev);
+    if (ev.v.rows() != x.rows() || ev.v.cols() != x.cols()) require_shape(ev.v, x.rows(), x.cols(), "field output v");
+    x += h * ev.v;
+  }
+  if (record_trajectory) {
+    r.trajectory.push_back(x);
+    r.trajectory_times.push_back(1.0);
+  }
+  r.stats.steps = num_steps;
+  r.stats.field_evaluations = 2 * num_steps;
+  r.stats.wall_time_us = elapsed_us(t0);
+  return r;
+}
+
 namespace {
 /// Shared loop of the VP samplers: `update(i, k, k_prev, eps, x)` advances x from k to k_prev.
 template <typename Update>

@@ -62,6 +62,13 @@ SampleResult sample_flow(const Field& field, const Eigen::Ref<const RowMatrixXd>
                          const Eigen::Ref<const RowMatrixXd>& cond, int num_steps, bool use_condition = true,
                          bool record_trajectory = false);
 
+/// Flow-matching explicit midpoint (second order): N uniform steps of size h = 1/N,
+/// x ← x + h v(x + (h/2) v(x, s_i), s_i + h/2). Never evaluates at s = 1. 2N field evaluations;
+/// trajectory as sample_flow (the states at s_i).
+SampleResult sample_flow_midpoint(const Field& field, const Eigen::Ref<const RowMatrixXd>& x0,
+                                  const Eigen::Ref<const RowMatrixXd>& cond, int num_steps, bool use_condition = true,
+                                  bool record_trajectory = false);
+
 /// DDIM (Song et al. 2021) with N steps on vp_timesteps(K, N, timestep_spacing); eta ≥ 0
 /// (0 deterministic, 1 DDPM-like); the final step goes to alpha_bar = 1 (returns x0_hat).
 /// Per-step noise (eta > 0) comes from std::mt19937_64(step_noise_seed(seed)). N field evaluations.

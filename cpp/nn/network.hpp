@@ -123,10 +123,10 @@ class Workspace {
         owner_(owner),
         cond_cache_(cache_per_row * static_cast<std::size_t>(max_rows), 0.0f),
         cache_valid_(static_cast<std::size_t>(cache_slots) * static_cast<std::size_t>(max_rows), 0) {}
-  std::vector<float> buffer_;
+  AlignedVector<float> buffer_;               ///< aligned: results must not depend on the allocation
   int max_rows_ = 0;
   std::uint64_t owner_ = 0;                 ///< id of the Network that made it (cache key)
-  std::vector<float> cond_cache_;           ///< per row: [cond, W_cond·cond + b] of each cached op
+  AlignedVector<float> cond_cache_;         ///< per row: [cond, W_cond·cond + b] of each cached op
   std::vector<unsigned char> cache_valid_;  ///< per row and cached op
 };
 

@@ -36,7 +36,7 @@ _d = _core.denoise
 __all__ = [
     "DiffusionSchedule", "Field", "FlowPolicy", "DiffusionPolicy", "GaussianField", "GaussianMixtureField",
     "GaussianEpsilonField", "ConditionSwitchField", "FieldMixin", "as_field", "flow_euler_step", "ddim_step",
-    "ddim_sigma", "ddpm_step", "ddpm_sigma", "vp_timesteps", "standard_normal", "sample_flow", "sample_ddim",
+    "ddim_sigma", "ddpm_step", "ddpm_sigma", "vp_timesteps", "standard_normal", "sample_flow", "sample_flow_midpoint", "sample_ddim",
     "sample_ddpm", "SampleResult",
 ]
 
@@ -437,6 +437,17 @@ def sample_flow(field, num_steps: int, *, cond=None, x0=None, batch_size: Option
     """
     f, c, x0, _, use_condition = _sampler_inputs(field, cond, x0, batch_size, seed, use_condition)
     r = _d.sample_flow(f, x0, c, _int("num_steps", num_steps, 1), use_condition, bool(return_trajectory))
+    return SampleResult._from_core(r, bool(return_trajectory))
+
+
+def sample_flow_midpoint(field, num_steps: int, *, cond=None, x0=None, batch_size: Optional[int] = None,
+                         seed: int = 0, use_condition: bool = True, return_trajectory: bool = False) -> SampleResult:
+    """Flow-matching explicit midpoint (second order): ``num_steps`` steps of size ``h = 1/N``,
+    ``x <- x + h v(x + h/2 v(x, s_i), s_i + h/2)``; 2N field evaluations, never at ``s = 1``.
+    Arguments as :func:`sample_flow`. Curved (composed) fields integrate more accurately per
+    field evaluation than with Euler (see docs/results/sampling.md)."""
+    f, c, x0, _, use_condition = _sampler_inputs(field, cond, x0, batch_size, seed, use_condition)
+    r = _d.sample_flow_midpoint(f, x0, c, _int("num_steps", num_steps, 1), use_condition, bool(return_trajectory))
     return SampleResult._from_core(r, bool(return_trajectory))
 
 

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from energyaction.data import DemoReader
-from energyaction.policies.features import (ARM_BASES, ConditionEncoder, ObservationLayout, keypose_features,
+from energyaction.policies.features import (ARM_BASES, CLIP, ConditionEncoder, ObservationLayout, keypose_features,
                                             quat_to_r6, raw_arm_features)
 from energyaction.train.synthetic import write_synthetic_demos
 
@@ -31,7 +31,7 @@ def samples(tmp_path):
 
 def test_arm_features_are_in_the_arm_base_frame(samples):
     layout = ObservationLayout.from_observation(samples, num_tasks=3)
-    assert layout.arm_cond_dim == 10 * 35 + 10 + 8 + 30 + 3 + 3
+    assert layout.arm_cond_dim == 10 * 35 + 10 + 8 + 11 + 30 + 3 + 3
     left = raw_arm_features(samples, samples["history"], "left", layout)
     right = raw_arm_features(samples, samples["history"], "right", layout)
     assert left.shape == right.shape == (len(samples["target"]), layout.arm_cond_dim)
@@ -47,7 +47,13 @@ def test_arm_features_are_in_the_arm_base_frame(samples):
     off = 10 * 35
     np.testing.assert_allclose(left[:, off:off + 10],
                                keypose_features(samples["obs/proprio"][:, 0, :8], ARM_BASES["left"]), atol=1e-6)
-    hist = left[:, off + 18:off + 48].reshape(-1, 3, 10)
+    # the other arm's TCP in this arm's base frame, then its gripper opening
+    np.testing.assert_allclose(left[:, off + 18:off + 28],
+                               keypose_features(samples["obs/proprio"][:, 1, :8], ARM_BASES["left"]), atol=1e-6)
+    np.testing.assert_allclose(right[:, off + 18:off + 28],
+                               keypose_features(samples["obs/proprio"][:, 0, :8], ARM_BASES["right"]), atol=1e-6)
+    np.testing.assert_allclose(left[:, off + 28], samples["obs/proprio"][:, 1, -1], atol=1e-6)
+    hist = left[:, off + 29:off + 59].reshape(-1, 3, 10)
     np.testing.assert_allclose(hist, keypose_features(samples["history"][:, :, 0:8], ARM_BASES["left"]), atol=1e-12)
     # task one-hot, arm one-hot, present flag
     tail = left[:, -6:]
@@ -62,10 +68,20 @@ def test_encoder_standardises_continuous_columns_only(samples):
     c = enc.arms(samples, samples["history"], samples["arm"])
     assert c.dtype == np.float32
     cont = layout.continuous_columns()
-    varying = cont & (enc.std != 1.0)
+    raw = np.concatenate([raw_arm_features({k: v[samples["arm"] == i] for k, v in samples.items()},
+                                           samples["history"][samples["arm"] == i], i, layout) for i in (0, 1)])
+    spread = raw.std(0)
+    floors = layout.scale_floors()
+    varying = cont & (spread > floors)
     assert varying.sum() > 10
+    np.testing.assert_allclose(enc.std[varying], spread[varying])
     np.testing.assert_allclose(c[:, varying].mean(0), 0, atol=1e-4)
     np.testing.assert_allclose(c[:, varying].std(0), 1, atol=1e-3)
+    # columns that barely vary keep their physical floor instead of a tiny spread
+    quiet = cont & ~varying
+    assert quiet.any()
+    np.testing.assert_array_equal(enc.std[quiet], floors[quiet])
+    assert np.all(np.abs(c) <= CLIP)
     assert np.all(c[:, -1] == 1.0)  # present flag untouched
     joint = enc.joint(samples, samples["history"])
     assert joint.shape == (len(c), 2 * layout.arm_cond_dim)
@@ -86,3 +102,35 @@ def test_bad_inputs_raise_value_errors(samples):
         raw_arm_features({"object_slots": np.zeros(3)}, samples["history"], 0, layout)
     with pytest.raises(ValueError, match="missing key"):
         raw_arm_features({"object_slots": np.zeros((10, 34))}, samples["history"][0], 0, layout)
+
+
+def test_symmetric_objects_get_canonical_rotations():
+    from energyaction.policies.features import canonical_slot_rotations
+    from energyaction.tasks.base import OBJECT_TYPES, SLOT_FEATURES
+    rng = np.random.default_rng(0)
+    slots = np.zeros((4, 10, SLOT_FEATURES))
+    axis_tilt = []
+    for b in range(4):
+        yaw, tilt = rng.uniform(-np.pi, np.pi), rng.uniform(0, 0.5)
+        cz, sz, ct, st = np.cos(yaw), np.sin(yaw), np.cos(tilt), np.sin(tilt)
+        rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+        rx = np.array([[1, 0, 0], [0, ct, -st], [0, st, ct]])
+        r = rx @ rz                                   # spin about the own axis, then a tilt
+        for k, name in enumerate(("ball", "cup", "block")):
+            slots[b, k, 3:9] = np.concatenate([r[:, 0], r[:, 1]])
+            slots[b, k, 12 + OBJECT_TYPES.index(name)] = 1
+        axis_tilt.append(r[:, 2])
+    out = canonical_slot_rotations(slots)
+    np.testing.assert_allclose(out[:, 0, 3:9], np.tile([1, 0, 0, 0, 1, 0], (4, 1)))          # ball: identity
+    for b in range(4):
+        c0, c1 = out[b, 1, 3:6], out[b, 1, 6:9]
+        np.testing.assert_allclose(np.cross(c0, c1), axis_tilt[b], atol=1e-12)            # cup keeps its axis
+        np.testing.assert_allclose([c0 @ c0, c1 @ c1, c0 @ c1], [1, 1, 0], atol=1e-12)
+    same_axis = slots.copy()
+    np.testing.assert_allclose(out[:, 2], slots[:, 2])                                      # block unchanged
+    # two cups that differ only by a spin about their axis give the same canonical rotation
+    spin = np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]])
+    r = np.stack([same_axis[0, 1, 3:6], same_axis[0, 1, 6:9], np.cross(same_axis[0, 1, 3:6], same_axis[0, 1, 6:9])], 1)
+    r2 = r @ spin
+    same_axis[0, 1, 3:9] = np.concatenate([r2[:, 0], r2[:, 1]])
+    np.testing.assert_allclose(canonical_slot_rotations(same_axis)[0, 1], out[0, 1], atol=1e-12)

@@ -12,14 +12,28 @@ object slots    S×(F+1)     per slot: position − base (3), 6-D rotation (6), 
                             (F−12), each multiplied by the slot mask, then the mask itself (1)
 proprio         10+(P−8)    own arm: TCP [position − base (3), 6-D rotation (6), gripper (1)],
                             then the rest of its proprio row (joint positions 7, opening 1)
+other arm       10+1        the other arm's TCP [position − own base (3), 6-D rotation (6),
+                            gripper (1)] and gripper opening (1): with the object slots this is the
+                            shared observation o_t of the paper, in which both arms are visible
 history         3×10        own arm's last 3 executed keyposes, oldest first, same 10-D form
 task            T           one-hot of ``task_id`` over the registry (T = number of tasks)
 arm             2           one-hot (left, right)
 present         1           1 (so the dropped, all-zero condition is never a real condition)
 ==========================  ======================================================================
 
+Object slots of rotationally symmetric objects carry a canonical rotation: a ball's rotation is
+the identity, an axially symmetric object (cylinder: button, cup, bottle, plate) keeps only the
+direction of its axis (the minimal rotation taking world z to it), so a spin about the symmetry
+axis, which no camera could see, does not change the condition.
+
 Continuous columns are standardised with statistics fitted on training data
 (:meth:`ConditionEncoder.fit`); one-hots, masks and the ``present`` flag are left as they are.
+Scales cannot collapse: each column's spread is floored at a physical scale
+(:data:`SCALE_FLOORS`: 5 cm for positions, 0.25 for rotation entries, 2 cm for sizes, 0.2 rad for
+joints, 1 cm for the gripper opening), because stage 2 meets states stage 1 never saw (the other
+arm moving, a column that barely varied in pre-training); standardised values are then clipped
+to ±:data:`CLIP` (5). On the demo's bimanual tasks, fine-tuned from stage-1 statistics, closed-loop
+inputs stay within the floors' reach (test_policies_features.py checks the bound on rollouts).
 The joint (no-composition) policy uses ``[c_L; c_R]``, the same layout as the composed field.
 """
 from __future__ import annotations
@@ -36,6 +50,14 @@ ARM_BASES = {"left": np.array([0.0, 0.37, 0.0]), "right": np.array([0.0, -0.37, 
 HISTORY = 3
 _SLOT_GEOMETRY = 12  # position 3 + rotation 6 + size 3
 _KEYPOSE_FEATURES = 10
+_OTHER_ARM_FEATURES = _KEYPOSE_FEATURES + 1  # other arm's TCP keypose + gripper opening
+#: Standardised condition entries are clipped to [-CLIP, CLIP].
+CLIP = 5.0
+#: Smallest spread (physical units) a standardised column may get, per kind of column.
+SCALE_FLOORS = {"position": 0.05, "rotation": 0.25, "size": 0.02, "joint": 0.2, "opening": 0.01}
+#: Object types whose orientation carries no information (sphere) or only an axis (cylinders).
+SPHERICAL_TYPES = ("ball",)
+AXIAL_TYPES = ("button", "cup", "bottle", "plate")
 
 
 def arm_index(arm) -> int:
@@ -119,7 +141,7 @@ class ObservationLayout:
     def arm_cond_dim(self) -> int:
         """Width C of one arm's condition vector."""
         return (self.num_slots * (self.slot_features + 1) + _KEYPOSE_FEATURES + (self.proprio_dim - 8)
-                + HISTORY * _KEYPOSE_FEATURES + self.num_tasks + 2 + 1)
+                + _OTHER_ARM_FEATURES + HISTORY * _KEYPOSE_FEATURES + self.num_tasks + 2 + 1)
 
     def continuous_columns(self) -> np.ndarray:
         """Boolean (C,) mask of the columns that are standardised."""
@@ -129,7 +151,21 @@ class ObservationLayout:
         kp[-1] = False  # gripper state in {0, 1}
         return np.concatenate([
             np.tile(slot, self.num_slots), kp, np.ones(self.proprio_dim - 8, dtype=bool),
-            np.tile(kp, HISTORY), np.zeros(self.num_tasks + 3, dtype=bool)])
+            kp, [True], np.tile(kp, HISTORY), np.zeros(self.num_tasks + 3, dtype=bool)])
+
+    def scale_floors(self) -> np.ndarray:
+        """(C,) smallest allowed spread per column (:data:`SCALE_FLOORS`; 1 for columns that are
+        not standardised)."""
+        f = SCALE_FLOORS
+        slot = np.ones(self.slot_features + 1)
+        slot[0:3], slot[3:9], slot[9:12] = f["position"], f["rotation"], f["size"]
+        kp = np.ones(_KEYPOSE_FEATURES)
+        kp[0:3], kp[3:9] = f["position"], f["rotation"]
+        rest = np.full(self.proprio_dim - 8, f["joint"])
+        if rest.size:
+            rest[-1] = f["opening"]   # proprio tail: joints (7), then the gripper opening
+        return np.concatenate([np.tile(slot, self.num_slots), kp, rest, kp, [f["opening"]],
+                               np.tile(kp, HISTORY), np.ones(self.num_tasks + 3)])
 
 
 def raw_arm_features(obs: Mapping[str, np.ndarray], history: np.ndarray, arm, layout: ObservationLayout) -> np.ndarray:
@@ -153,18 +189,52 @@ def raw_arm_features(obs: Mapping[str, np.ndarray], history: np.ndarray, arm, la
         raise ValueError(f"obs['task_id']: expected values in [0, {layout.num_tasks}), got {task.min()}..{task.max()}")
 
     mask = o["object_mask"].astype(bool)
-    slots = o["object_slots"].astype(np.float64).copy()
+    slots = canonical_slot_rotations(o["object_slots"].astype(np.float64))
     slots[..., :3] -= base
     slots *= mask[..., None]
     slots = np.concatenate([slots, mask[..., None].astype(np.float64)], axis=-1).reshape(b, -1)
 
     prop = o["proprio"][:, i].astype(np.float64)
     prop = np.concatenate([keypose_features(prop[:, :8], base), prop[:, 8:]], axis=-1)
+    other = o["proprio"][:, 1 - i].astype(np.float64)
+    other = np.concatenate([keypose_features(other[:, :8], base), other[:, -1:]], axis=-1)
     hist = keypose_features(history[:, :, 8 * i:8 * i + 8], base).reshape(b, -1)
     task_onehot = np.eye(layout.num_tasks)[task]
     arm_onehot = np.zeros((b, 2))
     arm_onehot[:, i] = 1.0
-    return np.concatenate([slots, prop, hist, task_onehot, arm_onehot, np.ones((b, 1))], axis=-1)
+    return np.concatenate([slots, prop, other, hist, task_onehot, arm_onehot, np.ones((b, 1))], axis=-1)
+
+
+def canonical_slot_rotations(slots: np.ndarray) -> np.ndarray:
+    """Copy of object slots (..., S, F) with canonical rotations for symmetric object types
+    (:data:`SPHERICAL_TYPES`: identity; :data:`AXIAL_TYPES`: minimal rotation world z → axis)."""
+    from ..tasks.base import OBJECT_TYPES
+    slots = np.array(slots, dtype=np.float64)
+    types = slots[..., _SLOT_GEOMETRY:]
+    identity = np.array([1.0, 0, 0, 0, 1, 0])
+    for name in SPHERICAL_TYPES:
+        rows = types[..., OBJECT_TYPES.index(name)] > 0.5
+        slots[rows, 3:9] = identity
+    for name in AXIAL_TYPES:
+        rows = types[..., OBJECT_TYPES.index(name)] > 0.5
+        if rows.any():
+            slots[rows, 3:9] = _axis_rotation_r6(slots[rows, 3:9])
+    return slots
+
+
+def _axis_rotation_r6(r6: np.ndarray) -> np.ndarray:
+    """(N, 6) rotations → (N, 6) minimal rotations taking world z to each rotation's z axis."""
+    c0, c1 = r6[:, :3], r6[:, 3:]
+    z = np.cross(c0, c1)
+    z /= np.maximum(np.linalg.norm(z, axis=-1, keepdims=True), 1e-12)
+    # Rodrigues for e_z → z: R = I + [k]x + [k]x^2 / (1 + cos), k = e_z × z, cos = z_z.
+    kx, ky, cos = -z[:, 1], z[:, 0], z[:, 2]
+    inv = 1.0 / np.maximum(1.0 + cos, 1e-9)
+    col0 = np.stack([1 - ky * ky * inv, kx * ky * inv, -ky], axis=-1)
+    col1 = np.stack([kx * ky * inv, 1 - kx * kx * inv, kx], axis=-1)
+    flipped = cos < -1 + 1e-9                  # axis pointing straight down: rotate pi about x
+    col0[flipped], col1[flipped] = [1.0, 0, 0], [0, -1.0, 0]
+    return np.concatenate([col0, col1], axis=-1)
 
 
 class ConditionEncoder:
@@ -196,14 +266,18 @@ class ConditionEncoder:
                 feats[rows] = raw_arm_features({k: v[rows] for k, v in o.items()}, np.asarray(history)[rows], i, self.layout)
         cont = self.layout.continuous_columns()
         mean, std = feats.mean(axis=0), feats.std(axis=0)
-        keep = cont & (std > 1e-4)
-        self.mean = np.where(keep, mean, 0.0)
-        self.std = np.where(keep, std, 1.0)
+        self.mean = np.where(cont, mean, 0.0)
+        self.std = np.where(cont, np.maximum(std, self.layout.scale_floors()), 1.0)
         return self
 
+    def standardise(self, raw: np.ndarray, clip: bool = True) -> np.ndarray:
+        """Raw features (B, C) → standardised (B, C) float64, clipped to ±CLIP unless ``clip=False``."""
+        z = (np.asarray(raw, dtype=np.float64) - self.mean) / self.std
+        return np.clip(z, -CLIP, CLIP) if clip else z
+
     def arm(self, obs: Mapping[str, np.ndarray], history: np.ndarray, arm) -> np.ndarray:
-        """Standardised condition of ``arm``: (B, C) float32."""
-        return ((raw_arm_features(obs, history, arm, self.layout) - self.mean) / self.std).astype(np.float32)
+        """Standardised condition of ``arm``: (B, C) float32, entries within ±CLIP."""
+        return self.standardise(raw_arm_features(obs, history, arm, self.layout)).astype(np.float32)
 
     def arms(self, obs: Mapping[str, np.ndarray], history: np.ndarray, arms: np.ndarray) -> np.ndarray:
         """Per-row arm choice (B,) → (B, C) float32."""
