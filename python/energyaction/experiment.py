@@ -81,9 +81,9 @@ class ExperimentConfig:
     device: str = "auto"
     progress: bool = True
     max_keyposes: Optional[int] = None
-    steps: Optional[int] = None          # fixed-step sampling steps (None: kind default, flow 5)
+    steps: Optional[int] = None          # fixed-step sampling steps (None: eval.methods.FLOW_STEPS / kind default)
     gamma_max: Optional[float] = 0.03    # peak coordination guidance (eval.methods.MethodOptions)
-    k_max: int = 5                       # step cap of Algorithms 1-2
+    k_max: int = 50                      # step cap of Algorithms 1-2 (eval.methods.FLOW_STEPS)
     #: "module" or "module:function" imported (and called) first in every process, e.g. to
     #: register user-defined tasks ("energyaction.train.synthetic:register_synthetic_tasks").
     setup: List[str] = field(default_factory=list)
@@ -350,8 +350,10 @@ def add_arguments(p: argparse.ArgumentParser, defaults: Optional[ExperimentConfi
     for name in ("pretrain_demos", "pretrain_steps", "finetune_steps", "prior_steps", "joint_steps", "coord_steps",
                  "batch_size", "hidden", "depth", "collect_seed"):
         p.add_argument("--" + name.replace("_", "-"), type=int, default=d[name], help=f"(default {d[name]})")
+    p.add_argument("--eval-seed", type=int, default=d["eval_seed"],
+                   help=f"base of the evaluation task seeds (default {d['eval_seed']}; tune on another value)")
     p.add_argument("--max-keyposes", type=int, default=d["max_keyposes"], help="episode horizon (default: task's)")
-    p.add_argument("--steps", type=int, default=d["steps"], help="fixed-step sampling steps (default: kind's, flow 5)")
+    p.add_argument("--steps", type=int, default=d["steps"], help="fixed-step sampling steps (default: flow 20 joint/independent, 50 composed)")
     p.add_argument("--gamma-max", type=float, default=d["gamma_max"], help=f"peak guidance (default {d['gamma_max']})")
     p.add_argument("--k-max", type=int, default=d["k_max"], help=f"step cap of Alg. 1/2 (default {d['k_max']})")
     p.add_argument("--device", default=d["device"], help="auto (CUDA when available, else CPU) | cpu | cuda")
@@ -368,7 +370,7 @@ def config_from_args(args: argparse.Namespace, base: Optional[ExperimentConfig] 
               demos=args.demos, seeds=list(range(args.seeds)), episodes=args.episodes, methods=args.methods,
               kind=args.kind, workers=args.workers, device=args.device, progress=not args.no_progress,
               max_keyposes=args.max_keyposes, setup=args.setup, steps=args.steps, gamma_max=args.gamma_max,
-              k_max=args.k_max)
+              k_max=args.k_max, eval_seed=args.eval_seed)
     for name in ("pretrain_demos", "pretrain_steps", "finetune_steps", "prior_steps", "joint_steps", "coord_steps",
                  "batch_size", "hidden", "depth", "collect_seed"):
         kw[name] = getattr(args, name)

@@ -134,3 +134,37 @@ def test_symmetric_objects_get_canonical_rotations():
     r2 = r @ spin
     same_axis[0, 1, 3:9] = np.concatenate([r2[:, 0], r2[:, 1]])
     np.testing.assert_allclose(canonical_slot_rotations(same_axis)[0, 1], out[0, 1], atol=1e-12)
+
+
+#: Documented bound on unclipped standardised inputs of closed-loop bimanual rollouts, for an
+#: encoder fitted on unimanual data (docs/results/README.md; measured 8.6-12.0 on the demo tasks).
+Z_BOUND = 20.0
+
+
+@pytest.mark.slow
+def test_stage1_statistics_stay_bounded_on_closed_loop_bimanual_rollouts(tmp_path):
+    """Regression for the exploding-inputs bug: stage-1 statistics (unimanual demos, the other arm
+    idle) applied to held-out closed-loop bimanual episodes must not give 100-sigma inputs."""
+    from energyaction import collect, tasks
+    from energyaction.train.data import load_samples
+    files = []
+    for name in ("pick_and_lift_block", "push_box", "push_button", "lift_ball"):
+        out = tmp_path / f"{name}.h5"
+        collect.collect(name, 4, 0, str(out), progress=False)
+        files.append(str(out))
+    uni = load_samples(files)
+    layout = ObservationLayout.from_observation(uni, num_tasks=len(tasks.names()))
+    enc = ConditionEncoder(layout).fit(uni, uni["history"], uni["arm"])
+    worst = 0.0
+    for name in ("coordinated_lift_ball", "coordinated_push_box", "dual_push_buttons"):
+        task = tasks.make(name, seed=0)
+        for seed in (9001, 9002):                      # not the collection seeds
+            task.reset(seed)
+            for step in task.expert():
+                obs = task.observation()
+                for arm in (0, 1):
+                    z = enc.standardise(raw_arm_features(obs, task.history, arm, layout), clip=False)
+                    worst = max(worst, float(np.abs(z).max()))
+                    assert np.all(np.abs(enc.arm(obs, task.history, arm)) <= CLIP)
+                task.step(step.action)
+    assert worst < Z_BOUND, f"standardised inputs reached {worst:.1f} sigma"

@@ -157,3 +157,29 @@ def test_slot_array_rejects_bad_objects():
         tasks.slot_array([ObjectState("spaceship", np.zeros(3))])
     with pytest.raises(ValueError, match="at most"):
         tasks.slot_array([ObjectState("block", np.zeros(3))] * (tasks.NUM_SLOTS + 1))
+
+
+def test_one_executor_rule_for_experts_and_policies(point_task):
+    """Task.step(action) without a flag and the expert's steps use the same segment rule."""
+    from energyaction.tasks.base import CARTESIAN_MAX_TRANSLATION
+    t = tasks.make("test_point_reach", seed=1, arm="left")
+    seen = []
+    real = t._execute
+    t._execute = lambda a, cartesian: (seen.append(cartesian), real(a, cartesian))[1]
+    cur = t.current_keypose()
+    short = cur.copy()
+    short[2] += 0.05
+    far = cur.copy()
+    far[0] += CARTESIAN_MAX_TRANSLATION + 0.05
+    turned = cur.copy()
+    turned[3:7] = [0.0, 0.0, np.sin(0.2), np.cos(0.2)]   # 23 degrees about z
+    assert t.segment_is_cartesian(short) and not t.segment_is_cartesian(far)
+    assert not t.segment_is_cartesian(turned)
+    assert t.segment_is_cartesian(cur)                     # nothing moves (e.g. a gripper change)
+    t.step(short)
+    t.step(far)
+    assert seen == [True, False]
+    t2 = tasks.make("test_point_reach", seed=1, arm="left")
+    for s in t2.expert():
+        assert s.cartesian == t2.segment_is_cartesian(s.action)
+        t2.step(s.action)

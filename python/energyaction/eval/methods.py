@@ -15,9 +15,14 @@ full_alg2            full, Algorithm 2 (early stop, K_max = 5)
 full[L+R]            full with arm kinds L and R (paper Table 4; e.g. full[ddpm+flow])
 ===================  ==========================================================================
 
-Fixed-step methods use the arms' default sampler (flow Euler 5 steps; DDIM 50; DDPM 100; mixed
-kinds: the kind with the most steps). Algorithms 1-2 are flow-Euler based with K_max = 5 (the
-paper's "maximum steps, e.g. 5 for flow matching"). Grippers are thresholded at 0.5 (open/closed),
+Fixed-step methods use the arms' default sampler (flow Euler; DDIM 50; DDPM 100; mixed kinds: the
+kind with the most steps). Flow-Euler step counts come from the held-out sampling measurement
+(``python -m energyaction.eval.accuracy``, docs/results/README.md): the joint policy and the
+independent arms reach their error floor at 20 steps; the composition with the bimanual prior is a
+curved field (where prior and arms disagree) that needs 50 steps to come within 0.3-0.5 cm of the
+independent arms (5 steps: 5.8 cm vs 2.0 cm). The explicit midpoint rule was worse than Euler at
+equal field evaluations on these fields, so Euler stays the default. Algorithms 1-2 are
+flow-Euler based with K_max = 50, the fixed-step count of the composed methods. Grippers are thresholded at 0.5 (open/closed),
 like the demonstrations' binary gripper states.
 """
 from __future__ import annotations
@@ -38,6 +43,9 @@ from .rollout import Decision
 
 _SWAP = re.compile(r"^full\[(flow|ddpm|ddim)\+(flow|ddpm|ddim)\]$")
 
+#: Flow-Euler steps of the fixed-step methods when the arms are flow policies (see the module doc).
+FLOW_STEPS = {"joint": 20, "independent": 20, "composed": 50}
+
 
 @dataclass(frozen=True)
 class MethodOptions:
@@ -53,7 +61,7 @@ class MethodOptions:
 
     steps: Optional[int] = None
     gamma_max: Optional[float] = 0.03
-    k_max: int = 5
+    k_max: int = FLOW_STEPS["composed"]
     learned_weights: bool = True
 
     def __post_init__(self):
@@ -180,12 +188,15 @@ def build_actor(method: str, models: ModelSet, options: MethodOptions = MethodOp
     """The actor of ``method`` (see the module table) over ``models``."""
     arms = [models.left.policy, models.right.policy]
     sampler, steps, schedule = sampler_for(arms)
+    if sampler == "flow":
+        steps = FLOW_STEPS["independent" if method == "independent" else "composed"]
     if options.steps is not None:
         steps = int(options.steps)
     if method == "joint":
         if models.joint is None:
             raise ValueError(f"method 'joint': no joint policy in {models.folder}")
         name, k = models.joint.policy.default_sampler()
+        k = FLOW_STEPS["joint"] if name == "flow" else k
         k = int(options.steps) if options.steps is not None else k
         sched = models.joint.policy.config.schedule() if name != "flow" else None
         return FieldActor(models.field("joint"), models.joint_cond, name, k, sched)

@@ -32,6 +32,9 @@ def run_sampler(field, sampler: str, steps: int, *, schedule=None, cond=None, x0
     if sampler == "flow":
         return denoise.sample_flow(field, steps, cond=cond, x0=x0, seed=seed, use_condition=use_condition,
                                    return_trajectory=return_trajectory)
+    if sampler == "midpoint":
+        return denoise.sample_flow_midpoint(field, steps, cond=cond, x0=x0, seed=seed, use_condition=use_condition,
+                                            return_trajectory=return_trajectory)
     if schedule is None:
         raise ValueError(f"schedule: the {sampler} sampler needs a DiffusionSchedule")
     if sampler == "ddim":
@@ -40,7 +43,7 @@ def run_sampler(field, sampler: str, steps: int, *, schedule=None, cond=None, x0
     if sampler == "ddpm":
         return denoise.sample_ddpm(field, schedule, steps, cond=cond, x0=x0, seed=seed, use_condition=use_condition,
                                    return_trajectory=return_trajectory)
-    raise ValueError(f"sampler: expected 'flow', 'ddim' or 'ddpm', got {sampler!r}")
+    raise ValueError(f"sampler: expected 'flow', 'midpoint', 'ddim' or 'ddpm', got {sampler!r}")
 
 
 def sample_policy(policy: DenoisingPolicy, cond: Optional[np.ndarray] = None, num_samples: Optional[int] = None,

@@ -1,0 +1,116 @@
+"""Closed-loop sweeps of one method option on tuning seeds (how the defaults were chosen).
+
+``python -m energyaction.eval.sweep --models runs/tune/stage2/seed0_n20 --tasks a,b --method full
+--option gamma_max --values 0,0.03,0.1,0.3 --episodes 10 --eval-seed 7000001 --workers 2``
+
+Tuning seeds must differ from the evaluation seeds of the reported tables (``--eval-seed`` here
+defaults to 7000001; the study's default is 1000003), so that defaults are never tuned on the
+episodes they are ranked on. Prints success and arm-arm collision counts per value and task.
+Options: any :class:`energyaction.eval.methods.MethodOptions` field (``gamma_max``, ``steps``,
+``k_max``), or ``d_ee`` / ``d_joint`` / ``joint_mode`` (coordination parameters).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import fields
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence
+
+_COORD = ("d_ee", "d_joint", "joint_mode")
+
+
+def _parse(option: str, text: str):
+    if option == "joint_mode":
+        return text
+    if option in ("steps", "k_max"):
+        return int(text)
+    return float(text)
+
+
+def run_cell(models_dir: str, method: str, option: str, value, task: str, seeds: Sequence[int]) -> Dict:
+    """Evaluate ``method`` with ``option = value`` on ``task`` over ``seeds``."""
+    import torch
+    from ..envs import make_env
+    from . import models as M
+    from .methods import MethodOptions, build_actor
+    from .rollout import evaluate_actor
+    torch.set_num_threads(1)
+    M.COMPOSE_PARALLEL = False
+    coord = {option: value} if option in _COORD else {}
+    opts = MethodOptions(**({option: value} if option not in _COORD else {}))
+    models = M.ModelSet.load(models_dir, coordination=coord)
+    eps = evaluate_actor(lambda: make_env(task), build_actor(method, models, opts), seeds)
+    steps = [s for e in eps for s in e.steps]
+    return {"task": task, "option": option, "value": value, "episodes": len(eps),
+            "successes": int(sum(e.success for e in eps)), "collisions": int(sum(e.collided for e in eps)),
+            "mean_steps": float(sum(steps) / max(1, len(steps)))}
+
+
+def sweep(models_dir: str, method: str, option: str, values: Sequence, tasks: Sequence[str], episodes: int,
+          eval_seed: int, workers: int = 1) -> List[Dict]:
+    import zlib
+    from ..collect import episode_seed
+    valid = {f.name for f in fields(__import__("energyaction.eval.methods", fromlist=["MethodOptions"]).MethodOptions)}
+    if option not in valid and option not in _COORD:
+        raise ValueError(f"option: expected one of {sorted(valid | set(_COORD))}, got {option!r}")
+    jobs = []
+    for v in values:
+        for t in tasks:
+            seeds = [episode_seed(eval_seed + zlib.crc32(t.encode()) % 1000, k) for k in range(episodes)]
+            jobs.append((models_dir, method, option, v, t, seeds))
+    if workers <= 1:
+        return [run_cell(*j) for j in jobs]
+    import multiprocessing as mp
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        return list(pool.map(run_cell, *zip(*jobs)))
+
+
+def markdown(rows: Sequence[Dict], method: str) -> str:
+    tasks = list(dict.fromkeys(r["task"] for r in rows))
+    values = list(dict.fromkeys(r["value"] for r in rows))
+    head = f"| {method}: {rows[0]['option']} | " + " | ".join(tasks) + " | mean success % | collision % | mean steps |"
+    lines = [head, "|" + "---|" * (len(tasks) + 4)]
+    for v in values:
+        rs = [r for r in rows if r["value"] == v]
+        n = sum(r["episodes"] for r in rs)
+        cells = [f"{r['successes']}/{r['episodes']} ({r['collisions']} coll.)" for r in rs]
+        lines.append(f"| {v} | " + " | ".join(cells) + f" | {100 * sum(r['successes'] for r in rs) / n:.1f} | "
+                     f"{100 * sum(r['collisions'] for r in rs) / n:.1f} | "
+                     f"{sum(r['mean_steps'] for r in rs) / len(rs):.1f} |")
+    return "\n".join(lines)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m energyaction.eval.sweep", description=__doc__.split("\n\n")[0])
+    p.add_argument("--models", required=True)
+    p.add_argument("--tasks", required=True)
+    p.add_argument("--method", default="full")
+    p.add_argument("--option", required=True)
+    p.add_argument("--values", required=True)
+    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--eval-seed", type=int, default=7_000_001)
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--out", default=None, help="write rows as JSON here (and a .md beside it)")
+    a = p.parse_args(argv)
+    try:
+        values = [_parse(a.option, v) for v in a.values.split(",") if v]
+        rows = sweep(a.models, a.method, a.option, values, [t for t in a.tasks.split(",") if t], a.episodes,
+                     a.eval_seed, a.workers)
+    except (ValueError, OSError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    md = markdown(rows, a.method)
+    print(md)
+    if a.out:
+        from .report import atomic_write
+        Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(Path(a.out), json.dumps(rows, indent=2))
+        atomic_write(Path(a.out).with_suffix(".md"), md + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
