@@ -30,8 +30,9 @@ def _parse(option: str, text: str):
     return float(text)
 
 
-def run_cell(models_dir: str, method: str, option: str, value, task: str, seeds: Sequence[int]) -> Dict:
-    """Evaluate ``method`` with ``option = value`` on ``task`` over ``seeds``."""
+def run_cell(models_dir: str, method: str, option: str, value, task: str, seeds: Sequence[int],
+             fixed: Optional[Dict] = None) -> Dict:
+    """Evaluate ``method`` with ``option = value`` (and the ``fixed`` options) on ``task`` over ``seeds``."""
     import torch
     from ..envs import make_env
     from . import models as M
@@ -39,8 +40,9 @@ def run_cell(models_dir: str, method: str, option: str, value, task: str, seeds:
     from .rollout import evaluate_actor
     torch.set_num_threads(1)
     M.COMPOSE_PARALLEL = False
-    coord = {option: value} if option in _COORD else {}
-    opts = MethodOptions(**({option: value} if option not in _COORD else {}))
+    chosen = {**(fixed or {}), option: value}
+    coord = {k: v for k, v in chosen.items() if k in _COORD}
+    opts = MethodOptions(**{k: v for k, v in chosen.items() if k not in _COORD})
     models = M.ModelSet.load(models_dir, coordination=coord)
     eps = evaluate_actor(lambda: make_env(task), build_actor(method, models, opts), seeds)
     steps = [s for e in eps for s in e.steps]
@@ -50,7 +52,7 @@ def run_cell(models_dir: str, method: str, option: str, value, task: str, seeds:
 
 
 def sweep(models_dir: str, method: str, option: str, values: Sequence, tasks: Sequence[str], episodes: int,
-          eval_seed: int, workers: int = 1) -> List[Dict]:
+          eval_seed: int, workers: int = 1, fixed: Optional[Dict] = None) -> List[Dict]:
     import zlib
     from ..collect import episode_seed
     valid = {f.name for f in fields(__import__("energyaction.eval.methods", fromlist=["MethodOptions"]).MethodOptions)}
@@ -60,7 +62,7 @@ def sweep(models_dir: str, method: str, option: str, values: Sequence, tasks: Se
     for v in values:
         for t in tasks:
             seeds = [episode_seed(eval_seed + zlib.crc32(t.encode()) % 1000, k) for k in range(episodes)]
-            jobs.append((models_dir, method, option, v, t, seeds))
+            jobs.append((models_dir, method, option, v, t, seeds, dict(fixed or {})))
     if workers <= 1:
         return [run_cell(*j) for j in jobs]
     import multiprocessing as mp
@@ -93,12 +95,19 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--eval-seed", type=int, default=7_000_001)
     p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--fixed", default="", help="other options held fixed, e.g. gamma_max=0.1,joint_mode=link_distance")
     p.add_argument("--out", default=None, help="write rows as JSON here (and a .md beside it)")
     a = p.parse_args(argv)
     try:
         values = [_parse(a.option, v) for v in a.values.split(",") if v]
+        fixed = {}
+        for item in [x for x in a.fixed.split(",") if x]:
+            k, sep, v = item.partition("=")
+            if not sep:
+                raise ValueError(f"fixed: expected key=value, got {item!r}")
+            fixed[k] = _parse(k, v)
         rows = sweep(a.models, a.method, a.option, values, [t for t in a.tasks.split(",") if t], a.episodes,
-                     a.eval_seed, a.workers)
+                     a.eval_seed, a.workers, fixed)
     except (ValueError, OSError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
