@@ -12,7 +12,7 @@ def test_demo_defaults():
     cfg = demo_config(out="x")
     assert cfg.bimanual_tasks == ["dual_push_buttons", "coordinated_lift_ball", "coordinated_push_box"]
     assert len(cfg.bimanual_tasks) == 3 and set(cfg.bimanual_tasks) <= set(tasks.names("bimanual"))
-    assert cfg.demos == [20] and cfg.methods == list(DEMO_METHODS) and cfg.out == "x"
+    assert cfg.demos == [5, 20] and cfg.episodes == 25 and cfg.methods == list(DEMO_METHODS) and cfg.out == "x"
     assert set(DEMO_METHODS) == {"joint", "independent", "full", "full_alg1"}
 
 

@@ -22,7 +22,7 @@ def decision_landscape(models_dir, task: str, seed: int, path, kind: str = "flow
     from .. import denoise, energy, viz
     from ..envs import make_env
     from ..policies.features import observation_batch
-    from .methods import _BIMANUAL_CODEC
+    from .methods import _BIMANUAL_CODEC, FLOW_STEPS
     from .models import ModelSet
 
     models = ModelSet.load(models_dir, kinds=(kind, kind))
@@ -31,8 +31,8 @@ def decision_landscape(models_dir, task: str, seed: int, path, kind: str = "flow
     o = observation_batch(obs)
     hist = np.asarray(obs["history"], np.float64).reshape(1, 3, 16)
     cond = models.guided_cond(o, hist)
-    res = denoise.sample_flow(models.guided(gamma_max=gamma_max), 5, cond=cond, x0=denoise.standard_normal(1, 20, int(seed)),
-                              return_trajectory=True)
+    res = denoise.sample_flow(models.guided(gamma_max=gamma_max), FLOW_STEPS["composed"], cond=cond,
+                              x0=denoise.standard_normal(1, 20, int(seed)), return_trajectory=True)
     action = _BIMANUAL_CODEC.decode(res.samples[0])
     i0, i1 = (energy.ACTION_AXES.index(a) for a in axes)
     v0 = action[i0] + np.linspace(-half_width, half_width, resolution)
@@ -45,6 +45,6 @@ def decision_landscape(models_dir, task: str, seed: int, path, kind: str = "flow
         viz.plot_energy_landscape(land, q, trajectory=res, ax=ax, log=True, marker=(action[i0], action[i1]),
                                   title={"total": "E_total", "comp": "E_comp", "coord": "E_coord"}[q])
     fig.suptitle(f"{task}, first decision of episode seed {seed}: energies around the sampled action "
-                 f"(red: 5-step denoising trajectory)")
+                 f"(red: {FLOW_STEPS['composed']}-step denoising trajectory)")
     fig.subplots_adjust(wspace=0.45, top=0.85)
     return Path(viz.save_figure(fig, str(path)))
