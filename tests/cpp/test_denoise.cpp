@@ -263,6 +263,24 @@ TEST(Samplers, RecoverGaussianMeanAndCovariance) {
   check(sample_ddpm(eps_field, sch, x0, none, 0, TimestepSpacing::Trailing, 4, false, false), "ddpm 1000");
 }
 
+TEST(Samplers, MidpointRecoversGaussianWithFewSteps) {
+  // On an exact Gaussian field the midpoint rule's deterministic bias at 20 steps is below
+  // Euler's at 200; 2 evaluations per step; it never evaluates at s = 1.
+  const Eigen::VectorXd m = vec({0.6, -0.4});
+  const RowMatrixXd cov = cov2(0.3, 0.5, 0.2);
+  GaussianField flow(m, cov);
+  const RowMatrixXd x0 = standard_normal(4000, 2, 5), none;
+  const SampleResult ref = sample_flow(flow, x0, none, 4000, false);
+  const SampleResult mid = sample_flow_midpoint(flow, x0, none, 20, false, true);
+  const SampleResult eul = sample_flow(flow, x0, none, 200, false);
+  EXPECT_EQ(mid.stats.steps, 20);
+  EXPECT_EQ(mid.stats.field_evaluations, 40);
+  EXPECT_LT((mid.samples - ref.samples).cwiseAbs().maxCoeff(), (eul.samples - ref.samples).cwiseAbs().maxCoeff());
+  ASSERT_EQ(mid.trajectory.size(), 21u);
+  EXPECT_EQ(mid.trajectory.back(), mid.samples);
+  EXPECT_THROW(sample_flow_midpoint(flow, x0, none, 0, false), std::invalid_argument);
+}
+
 TEST(Samplers, DeterministicAndTrajectory) {
   const Eigen::VectorXd m = vec({0.1, 0.2});
   GaussianEpsilonField f(m, cov2(0.2, 0.3, 0.0), DiffusionSchedule(100));

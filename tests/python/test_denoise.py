@@ -501,3 +501,22 @@ def test_cpp_sampler_releases_the_gil_and_fields_are_thread_safe():
     assert len(out) == 4
     for o in out:
         np.testing.assert_array_equal(o, expected)
+
+
+def test_flow_midpoint_is_second_order():
+    """On an exact Gaussian-mixture field (curved flow), halving the step cuts the midpoint error
+    about 4x (Euler: about 2x); 2 field evaluations per step; matches a 2000-step Euler reference."""
+    field = D.GaussianMixtureField([0.5, 0.5], [[-1.5, 0.5], [1.5, -0.5]], [np.eye(2) * 0.05, np.eye(2) * 0.05])
+    x0 = D.standard_normal(256, 2, 7)
+    ref = D.sample_flow(field, 2000, x0=x0).samples
+    err = lambda r: float(np.abs(np.asarray(r.samples) - ref).max())
+    mid = [D.sample_flow_midpoint(field, n, x0=x0) for n in (20, 40)]
+    eul = [D.sample_flow(field, n, x0=x0) for n in (20, 40)]
+    assert (mid[0].steps, mid[0].field_evaluations) == (20, 40)
+    assert err(mid[0]) / err(mid[1]) > 3.0
+    assert err(eul[0]) / err(eul[1]) < 2.5
+    assert err(mid[1]) < err(eul[1])
+    traj = D.sample_flow_midpoint(field, 4, x0=x0[:2], return_trajectory=True)
+    assert len(traj.trajectory) == 5
+    with pytest.raises(ValueError, match="num_steps"):
+        D.sample_flow_midpoint(field, 0, x0=x0)

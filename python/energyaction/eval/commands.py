@@ -14,6 +14,8 @@ import sys
 from pathlib import Path
 from typing import Optional, Sequence
 
+from .methods import FLOW_STEPS
+
 
 def _list(text: str):
     return [v.strip() for v in text.split(",") if v.strip()]
@@ -30,9 +32,11 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--demos", type=int, default=0, help="label: demonstrations per task the models saw")
     p.add_argument("--seed", type=int, default=0, help="label: training seed of the models")
     p.add_argument("--max-keyposes", type=int, default=None, help="episode horizon (default: the task's)")
-    p.add_argument("--steps", type=int, default=None, help="fixed-step sampling steps (default: kind's)")
+    p.add_argument("--steps", type=int, default=None,
+                   help="fixed-step sampling steps (default: flow 20 joint/independent, 50 composed; else kind's)")
     p.add_argument("--gamma-max", type=float, default=0.03, help="peak coordination guidance (default 0.03)")
-    p.add_argument("--k-max", type=int, default=5, help="step cap of Algorithms 1-2 (default 5)")
+    p.add_argument("--k-max", type=int, default=FLOW_STEPS["composed"],
+                   help=f"step cap of Algorithms 1-2 (default {FLOW_STEPS['composed']})")
     p.add_argument("--d-ee", type=float, default=None,
                    help="end-effector safety distance of E_ee, m (default: energy module's, 0.15)")
     p.add_argument("--d-joint", type=float, default=None,
