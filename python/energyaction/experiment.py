@@ -119,6 +119,7 @@ class ExperimentConfig:
         return kinds
 
     def unimanual(self) -> List[str]:
+        """Pre-training tasks (an empty list: no pre-training, paper Fig. 4 at 0 tasks)."""
         from . import tasks
         return list(self.unimanual_tasks) if self.unimanual_tasks is not None else tasks.names("unimanual")
 
@@ -198,11 +199,18 @@ def eval_path(cfg: ExperimentConfig, seed: int, n: int, method: str, task: str) 
 def run_stage1(cfg: ExperimentConfig, seed: int, kind: str, demo_files: Sequence[str]) -> Dict:
     from .train.data import load_samples
     from .train.loop import TrainConfig
-    from .train.stages import checkpoint_done, pretrain_unimanual
+    from .train.stages import checkpoint_done, pretrain_unimanual, untrained_unimanual
     path = stage1_path(cfg, seed, kind)
     if checkpoint_done(path, cfg.pretrain_steps):
         return {"seed": seed, "kind": kind, "cached": True}
     t0 = time.perf_counter()
+    if not demo_files:     # no pre-training tasks: the arms start from a fresh initialisation
+        from . import tasks
+        from .policies.features import ObservationLayout
+        from .tasks.base import NUM_SLOTS, PROPRIO_DIM, SLOT_FEATURES
+        layout = ObservationLayout(NUM_SLOTS, SLOT_FEATURES, PROPRIO_DIM, len(tasks.names()))
+        untrained_unimanual(layout, kind, {**cfg.policy_fields(), "init_seed": seed}, path)
+        return {"seed": seed, "kind": kind, "cached": False, "seconds": time.perf_counter() - t0, "rows": 0}
     samples = load_samples(demo_files)
     train = TrainConfig(steps=cfg.pretrain_steps, batch_size=cfg.batch_size, seed=seed, device=cfg.device,
                         progress=cfg.progress and cfg.workers == 1, desc=f"pretrain {kind} seed {seed}",
@@ -285,9 +293,7 @@ def run_experiment(cfg: ExperimentConfig, log: Callable[[str], None] = print, ti
     from .eval.report import write_report
     timings: Dict[str, float] = {}
     t_all = time.perf_counter()
-    uni = cfg.unimanual()
-    if not uni:
-        raise ValueError("unimanual_tasks: no unimanual task to pre-train on")
+    uni = cfg.unimanual()   # may be empty: no pre-training (the arms are trained on the bimanual demos only)
 
     t0 = time.perf_counter()
     jobs = [(t, cfg.pretrain_demos, cfg.cache, cfg.collect_seed, cfg.progress and cfg.workers == 1) for t in uni]
@@ -336,7 +342,8 @@ def add_arguments(p: argparse.ArgumentParser, defaults: Optional[ExperimentConfi
         {f.name: (f.default_factory() if callable(f.default_factory) else f.default) for f in fields(ExperimentConfig)}
     p.add_argument("--tasks", type=_str_list, default=d["bimanual_tasks"] or None, required=not d["bimanual_tasks"],
                    help="comma-separated bimanual tasks (energyaction.tasks.names('bimanual'))")
-    p.add_argument("--unimanual-tasks", type=_str_list, default=d["unimanual_tasks"],
+    p.add_argument("--unimanual-tasks", type=lambda t: [] if t.strip().lower() == "none" else _str_list(t),
+                   default=d["unimanual_tasks"],
                    help="pre-training tasks (default: every unimanual task)")
     p.add_argument("--demos", type=_int_list, default=d["demos"], help="bimanual demos per task, e.g. 1,5,10,20,100")
     p.add_argument("--seeds", type=int, default=len(d["seeds"]), help="number of training seeds (0..S-1)")

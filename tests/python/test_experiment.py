@@ -35,10 +35,10 @@ def test_outputs_are_well_formed(study):
         assert 0 <= r["success_mean"] <= 100 and r["episodes"] == 6
         assert r["ms_per_action"] > 0 and sum(r["steps_histogram"].values()) > 0
     rows = {r["method"]: r for r in data["rows"]}
-    assert set(rows["full"]["steps_histogram"]) == {"5"}  # JSON keys
+    assert set(rows["full"]["steps_histogram"]) == {"50"}  # JSON keys; eval.methods.FLOW_STEPS
     assert set(rows["full[ddim+flow]"]["steps_histogram"]) == {"50"}  # mixed kinds: DDIM's 50 steps
     for alg in ("full_alg1", "full_alg2"):
-        assert all(1 <= int(k) <= 5 for k in rows[alg]["steps_histogram"])
+        assert all(1 <= int(k) <= 50 for k in rows[alg]["steps_histogram"])
     for name in ("table.md", "table.csv", "success_vs_demos.png", "denoising_steps.png"):
         assert (cfg.out and open(f"{out}/{name}", "rb").read(4))
     md = open(f"{out}/table.md").read()
@@ -182,3 +182,25 @@ def test_model_set_coordination_overrides(tmp_path):
         models_module.ModelSet.load(tmp_path, coordination={"d_eee": 0.1})
     with _pytest.raises(ValueError, match="d_ee"):
         models_module.ModelSet.load(tmp_path, coordination={"d_ee": float("nan")})
+
+
+@pytest.mark.slow
+def test_no_pretraining_trains_the_arms_from_scratch(tmp_path):
+    """unimanual_tasks=[] (paper Fig. 4 at 0 tasks): stage 1 is a fresh initialisation, stage 2
+    fits the condition statistics on the bimanual rows and trains both arms."""
+    from energyaction.train.checkpoint import load_checkpoint
+    from energyaction.train.stages import load_policy
+    register_synthetic_tasks()
+    try:
+        cfg = ExperimentConfig(out=str(tmp_path / "out"), cache=str(tmp_path / "cache"),
+                               bimanual_tasks=["synthetic_bimanual_pick"], unimanual_tasks=[], demos=[5], seeds=[0],
+                               episodes=2, methods=["independent"], finetune_steps=50, batch_size=32, hidden=32,
+                               depth=2, progress=False)
+        summary = run_experiment(cfg, log=lambda s: None)
+        ck = load_checkpoint(stage1_path(cfg, 0, "flow"))
+        assert ck["step"] == 0 and ck["config"]["role"] == "untrained"
+        left = load_policy(tmp_path / "out" / "stage2" / "seed0_n5" / "left_flow.pt")
+        assert left.encoder is not None and np.any(left.encoder.std != 1.0)
+        assert len(summary["records"]) == 1
+    finally:
+        unregister_synthetic_tasks()

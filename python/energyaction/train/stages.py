@@ -71,10 +71,17 @@ def load_policy(path) -> TrainedPolicy:
 
 
 def checkpoint_done(path: Optional[Path], steps: int) -> bool:
-    """True when ``path`` is a policy checkpoint that already reached ``steps``."""
+    """True when ``path`` is a policy checkpoint that already reached ``steps`` (or is the
+    deliberately untrained stage 1 of :func:`untrained_unimanual`)."""
     if path is None or not Path(path).exists():
         return False
-    return int(load_checkpoint(path, kind=POLICY_KIND)["step"]) >= steps
+    ck = load_checkpoint(path, kind=POLICY_KIND)
+    return int(ck["step"]) >= steps or ck["config"].get("role") == "untrained"
+
+
+def _num_tasks() -> int:
+    from .. import tasks
+    return len(tasks.names())
 
 
 def pretrain_unimanual(samples: Mapping[str, np.ndarray], layout: ObservationLayout, kind: str = "flow",
@@ -90,17 +97,41 @@ def pretrain_unimanual(samples: Mapping[str, np.ndarray], layout: ObservationLay
                       extra={"rows": int(len(arms))})
 
 
+def untrained_unimanual(layout: ObservationLayout, kind: str = "flow", policy_fields: Optional[Mapping] = None,
+                        checkpoint: Optional[Path] = None) -> TrainedPolicy:
+    """The "no pre-training" stage 1 (paper Fig. 4 at 0 tasks): a freshly initialised unimanual
+    policy without condition statistics, saved at step 0 (role ``"untrained"``). Stage 2 then
+    fits the statistics on its bimanual rows and trains the arms from this initialisation."""
+    policy = P.unimanual_policy(kind, cond_dim=layout.arm_cond_dim, **dict(policy_fields or {}))
+    if checkpoint is not None:
+        from .checkpoint import save_checkpoint
+        save_checkpoint(checkpoint, kind=POLICY_KIND, step=0, config={"policy": policy.config.to_dict(),
+                        "role": "untrained"}, model=policy.state_dict(), normalization={"condition": None})
+    return TrainedPolicy(policy, None, "untrained", None, Path(checkpoint) if checkpoint else None)
+
+
 def finetune_arm(pretrained: TrainedPolicy, samples: Mapping[str, np.ndarray], arm: int,
                  train: Optional[TrainConfig] = None, checkpoint: Optional[Path] = None,
                  resume: bool = True) -> TrainedPolicy:
     """Stage 2: a copy of the pre-trained policy fine-tuned on ``arm``'s half of bimanual demos.
 
-    Keeps the stage-1 condition statistics (the network was trained with them)."""
+    Keeps the stage-1 condition statistics (the network was trained with them); an untrained
+    stage 1 (:func:`untrained_unimanual`) gets statistics fitted on the bimanual rows (both arms'
+    views, as the joint policy's)."""
     name = P.ARMS[arm]
     train = train or TrainConfig(desc=f"finetune {name}")
     policy = P.policy_from_config(pretrained.policy.config)
     policy.load_state_dict(copy.deepcopy(pretrained.policy.state_dict()))
-    encoder = ConditionEncoder.from_state_dict(pretrained.encoder.state_dict())
+    if pretrained.encoder is None:
+        n = len(samples["target"])
+        both = {k: np.concatenate([np.asarray(v), np.asarray(v)]) for k, v in samples.items()}
+        layout = ObservationLayout.from_observation(samples, num_tasks=_num_tasks())
+        if layout.arm_cond_dim != int(pretrained.policy.config.cond_dim):
+            raise ValueError(f"pretrained: untrained policy takes cond_dim {pretrained.policy.config.cond_dim}, "
+                             f"the bimanual samples give {layout.arm_cond_dim}")
+        encoder = ConditionEncoder(layout).fit(both, both["history"], np.repeat([0, 1], n))
+    else:
+        encoder = ConditionEncoder.from_state_dict(pretrained.encoder.state_dict())
     arrays = unimanual_arrays(samples, encoder, arm=arm)
     return fit_policy(policy, arrays, encoder, name, train, checkpoint, resume,
                       extra={"rows": int(len(arrays["x1"]))})
