@@ -14,7 +14,7 @@ from .assets import BROOM, BUTTON, CABINET, DUSTPAN, TRAY
 from .geometry import quat_from_axis_angle, quat_multiply, quat_to_matrix, yaw_of
 from .poses import closest_symmetric, down, keypose
 from .scene_task import HIDDEN, Body, SimTask
-from .base import ExpertStep
+from .base import CARTESIAN_MAX_TRANSLATION, ExpertStep
 
 COLORS = {"red": (0.85, 0.1, 0.1, 1.0), "green": (0.1, 0.7, 0.2, 1.0), "blue": (0.1, 0.25, 0.85, 1.0),
           "yellow": (0.9, 0.8, 0.1, 1.0), "purple": (0.55, 0.2, 0.7, 1.0)}
@@ -418,8 +418,13 @@ class CloseDrawer(OpenDrawer):
                         fallback=self.side_grasps(self.yaw, pitches=(0.0, 0.3, 0.6, 0.8), yaws=(-0.25, 0.25)))
         yield self.step_arm(keypose(start + [0, 0, 0.1], q, 0.0), label="above the front")
         yield self.step_arm(keypose(start, q, 0.0), cartesian=True, label="in front of drawer")
+        if np.linalg.norm(end - start) > CARTESIAN_MAX_TRANSLATION:   # a wide-open drawer: push in two
+            yield self.step_arm(keypose((start + end) / 2, q, 0.0), cartesian=True, label="push halfway")
         yield self.step_arm(keypose(end, q, 0.0), cartesian=True, label="push shut")
-        yield self.step_arm(keypose(panel + out * 0.12, q, 0.0), cartesian=True, label="retreat")
+        retreat = panel + out * 0.12
+        if np.linalg.norm(retreat - end) > CARTESIAN_MAX_TRANSLATION:  # straight back off the panel first
+            yield self.step_arm(keypose((end + retreat) / 2, q, 0.0), cartesian=True, label="back off")
+        yield self.step_arm(keypose(retreat, q, 0.0), cartesian=True, label="retreat")
 
     def _success(self):
         return self.opening(self.variation) < self.closed_below
