@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# The 3-task study behind docs/results/README.md (3 training seeds, 25 episodes per cell).
+# Part 1: main methods at 5 and 20 demos. Part 2: the Table 2 ablation and Alg. 2 at 20 demos,
+# on the same models (everything cached under runs/study3). Each part writes its own report.
+set -euo pipefail
+COMMON=(--tasks dual_push_buttons,coordinated_lift_ball,coordinated_push_box --seeds 3 --episodes 25
+        --pretrain-demos 20 --pretrain-steps 3000 --finetune-steps 600 --prior-steps 800 --joint-steps 1500
+        --coord-steps 400 --hidden 192 --depth 3 --workers "${WORKERS:-2}" --out runs/study3 --cache runs/cache
+        --no-progress)
+energyaction experiment "${COMMON[@]}" --demos 5,20 --methods joint,independent,full,full_alg1
+mkdir -p runs/study3/report_main && cp runs/study3/{results.json,table.md,table.csv,*.png} runs/study3/report_main/
+energyaction experiment "${COMMON[@]}" --demos 20 --methods ecompose,ecompose_temporal,ecompose_spatial,full,full_alg2
+mkdir -p runs/study3/report_ablation && cp runs/study3/{results.json,table.md,table.csv,*.png} runs/study3/report_ablation/
