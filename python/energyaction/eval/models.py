@@ -175,7 +175,7 @@ class ModelSet:
 
 
 def calibrate(models: ModelSet, samples: Mapping[str, np.ndarray], samples_per_observation: int = 4, seed: int = 0,
-              q_low: float = 0.5, q_high: float = 0.9, k_max: int = 5) -> Dict:
+              q_low: float = 0.5, q_high: float = 0.9, k_max: int = 50) -> Dict:
     """Thresholds of Algorithms 1-2 from the initial-step energy E_total(x1_hat(x_0, s=0)) of the
     full guided field on the training observations (quantiles q_low, q_high)."""
     cond = models.guided_cond(samples, samples["history"])
