@@ -86,70 +86,72 @@ double evaluate_at_level(const Field& field, const DiffusionSchedule& schedule, 
   return s;
 }
 
-SampleResult sample_flow(const Field& field, const Eigen::Ref<const RowMatrixXd>& x0,
-                         const Eigen::Ref<const RowMatrixXd>& cond, int num_steps, bool use_condition,
-                         bool record_trajectory) {
+namespace {
+/// Velocity of `field` at (x, s) into ev.v, with the output shape checked.
+void flow_velocity(const Field& field, const RowMatrixXd& x, double s, const Eigen::Ref<const RowMatrixXd>& cond,
+                   bool use_condition, FieldEval& ev) {
+  field.evaluate(x, s, cond, use_condition, ev);
+  if (ev.v.rows() != x.rows() || ev.v.cols() != x.cols()) require_shape(ev.v, x.rows(), x.cols(), "field output v");
+}
+
+/// Shared loop of the flow samplers: N uniform steps s_i = i/N; `advance(x, s_i, h)` moves x to
+/// s_i + h and returns the field evaluations it made.
+template <typename Advance>
+SampleResult run_flow(const Field& field, const Eigen::Ref<const RowMatrixXd>& x0,
+                      const Eigen::Ref<const RowMatrixXd>& cond, int num_steps, bool use_condition,
+                      bool record_trajectory, Advance&& advance) {
   const auto t0 = Clock::now();
   check_sampler_inputs(field, x0, cond, use_condition);
   check_num_steps(num_steps, 1);
   SampleResult r;
   r.samples = x0;
   RowMatrixXd& x = r.samples;
-  FieldEval ev;
-  const double ds = 1.0 / num_steps;
+  const double h = 1.0 / num_steps;
+  int evaluations = 0;
   for (int i = 0; i < num_steps; ++i) {
     const double s = double(i) / num_steps;
     if (record_trajectory) {
       r.trajectory.push_back(x);
       r.trajectory_times.push_back(s);
     }
-    field.evaluate(x, s, cond, use_condition, ev);
-    if (ev.v.rows() != x.rows() || ev.v.cols() != x.cols()) require_shape(ev.v, x.rows(), x.cols(), "field output v");
-    x += ds * ev.v;
+    evaluations += advance(x, s, h);
   }
   if (record_trajectory) {
     r.trajectory.push_back(x);
     r.trajectory_times.push_back(1.0);
   }
   r.stats.steps = num_steps;
-  r.stats.field_evaluations = num_steps;
+  r.stats.field_evaluations = evaluations;
   r.stats.wall_time_us = elapsed_us(t0);
   return r;
+}
+}  // namespace
+
+SampleResult sample_flow(const Field& field, const Eigen::Ref<const RowMatrixXd>& x0,
+                         const Eigen::Ref<const RowMatrixXd>& cond, int num_steps, bool use_condition,
+                         bool record_trajectory) {
+  FieldEval ev;
+  return run_flow(field, x0, cond, num_steps, use_condition, record_trajectory,
+                  [&](RowMatrixXd& x, double s, double h) {
+                    flow_velocity(field, x, s, cond, use_condition, ev);
+                    x += h * ev.v;
+                    return 1;
+                  });
 }
 
 SampleResult sample_flow_midpoint(const Field& field, const Eigen::Ref<const RowMatrixXd>& x0,
                                   const Eigen::Ref<const RowMatrixXd>& cond, int num_steps, bool use_condition,
                                   bool record_trajectory) {
-  const auto t0 = Clock::now();
-  check_sampler_inputs(field, x0, cond, use_condition);
-  check_num_steps(num_steps, 1);
-  SampleResult r;
-  r.samples = x0;
-  RowMatrixXd& x = r.samples;
-  RowMatrixXd x_mid;
   FieldEval ev;
-  const double h = 1.0 / num_steps;
-  for (int i = 0; i < num_steps; ++i) {
-    const double s = double(i) / num_steps;
-    if (record_trajectory) {
-      r.trajectory.push_back(x);
-      r.trajectory_times.push_back(s);
-    }
-    field.evaluate(x, s, cond, use_condition, ev);
-    if (ev.v.rows() != x.rows() || ev.v.cols() != x.cols()) require_shape(ev.v, x.rows(), x.cols(), "field output v");
-    x_mid = x + (0.5 * h) * ev.v;
-    field.evaluate(x_mid, s + 0.5 * h, cond, use_condition, ev);
-    if (ev.v.rows() != x.rows() || ev.v.cols() != x.cols()) require_shape(ev.v, x.rows(), x.cols(), "field output v");
-    x += h * ev.v;
-  }
-  if (record_trajectory) {
-    r.trajectory.push_back(x);
-    r.trajectory_times.push_back(1.0);
-  }
-  r.stats.steps = num_steps;
-  r.stats.field_evaluations = 2 * num_steps;
-  r.stats.wall_time_us = elapsed_us(t0);
-  return r;
+  RowMatrixXd x_mid;
+  return run_flow(field, x0, cond, num_steps, use_condition, record_trajectory,
+                  [&](RowMatrixXd& x, double s, double h) {
+                    flow_velocity(field, x, s, cond, use_condition, ev);
+                    x_mid = x + (0.5 * h) * ev.v;
+                    flow_velocity(field, x_mid, s + 0.5 * h, cond, use_condition, ev);
+                    x += h * ev.v;
+                    return 2;
+                  });
 }
 
 namespace {

@@ -188,8 +188,10 @@ def test_model_set_coordination_overrides(tmp_path):
 def test_no_pretraining_trains_the_arms_from_scratch(tmp_path):
     """unimanual_tasks=[] (paper Fig. 4 at 0 tasks): stage 1 is a fresh initialisation, stage 2
     fits the condition statistics on the bimanual rows and trains both arms."""
+    from energyaction import tasks
     from energyaction.train.checkpoint import load_checkpoint
     from energyaction.train.stages import load_policy
+    registered_before = "synthetic_bimanual_pick" in tasks.names()   # the module's study fixture
     register_synthetic_tasks()
     try:
         cfg = ExperimentConfig(out=str(tmp_path / "out"), cache=str(tmp_path / "cache"),
@@ -203,4 +205,39 @@ def test_no_pretraining_trains_the_arms_from_scratch(tmp_path):
         assert left.encoder is not None and np.any(left.encoder.std != 1.0)
         assert len(summary["records"]) == 1
     finally:
-        unregister_synthetic_tasks()
+        if not registered_before:
+            unregister_synthetic_tasks()
+
+
+@pytest.mark.slow
+def test_accuracy_and_sweep_tools(study, tmp_path):
+    """eval.accuracy (held-out sampler error) and eval.sweep (closed loop on tuning seeds) on the
+    study's models: more steps integrate better, midpoint counts 2 evaluations per step, sweeps
+    are deterministic and the CLIs write their tables."""
+    from energyaction.eval import accuracy, sweep
+    from energyaction.eval.models import ModelSet
+    from energyaction.experiment import find_demos, stage2_dir
+    cfg, _ = study
+    register_synthetic_tasks()   # idempotent: an earlier test's setup hook may have unregistered them
+    models_dir = stage2_dir(cfg, 0, 10)
+    demo = str(find_demos(cfg.cache, "synthetic_bimanual_pick", cfg.collect_seed, 10))
+    held = accuracy.held_out_samples([demo], 5)
+    rows = accuracy.sampler_accuracy(ModelSet.load(models_dir), held, methods=("independent", "ecompose"),
+                                     grid=(("flow", 2), ("flow", 20), ("midpoint", 10)), noise_seeds=(0,))
+    by = {(r["method"], r["sampler"], r["steps"]): r for r in rows}
+    assert by[("ecompose", "flow", 20)]["int_err_cm"] < by[("ecompose", "flow", 2)]["int_err_cm"]
+    assert by[("independent", "midpoint", 10)]["evaluations"] == 20
+    assert all(r["pos_err_cm"] >= 0 and r["rows"] == len(held["target"]) for r in rows)
+    with pytest.raises(ValueError, match="skip"):
+        accuracy.held_out_samples([demo], 100)
+    args = (str(models_dir), "full", "gamma_max", [0.0, 0.03], ["synthetic_bimanual_pick"], 2, 7_000_001)
+    first, again = sweep.sweep(*args), sweep.sweep(*args)
+    assert [r["value"] for r in first] == [0.0, 0.03] and all(r["episodes"] == 2 for r in first)
+    assert first == again
+    with pytest.raises(ValueError, match="option"):
+        sweep.sweep(str(models_dir), "full", "nonsense", [1.0], ["synthetic_bimanual_pick"], 1, 1)
+    out = tmp_path / "acc.json"
+    assert accuracy.main(["--models", str(models_dir), "--demos", demo, "--skip", "5", "--methods", "joint",
+                          "--out", str(out)]) == 0
+    assert json.loads(out.read_text())[0]["method"] == "joint" and out.with_suffix(".md").exists()
+    assert accuracy.main(["--models", str(tmp_path / "missing"), "--demos", demo, "--skip", "5"]) == 2

@@ -12,9 +12,7 @@ the table is reproducible.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-from pathlib import Path
 from typing import Dict, List, Optional, Sequence
 
 import numpy as np
@@ -104,7 +102,6 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p.add_argument("--gamma-max", type=float, default=0.03)
     p.add_argument("--out", default=None, help="write rows as JSON here (and a .md beside it)")
     a = p.parse_args(argv)
-    from .report import atomic_write
     from .models import ModelSet
     try:
         models = ModelSet.load(a.models)
@@ -116,9 +113,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     md = markdown(rows)
     print(md)
     if a.out:
-        Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-        atomic_write(Path(a.out), json.dumps(rows, indent=2))
-        atomic_write(Path(a.out).with_suffix(".md"), md + "\n")
+        from .report import write_rows
+        write_rows(a.out, rows, md)
     return 0
 
 

@@ -37,6 +37,15 @@ METHOD_LABELS = {
 }
 
 
+def write_rows(out, rows: Sequence[Mapping], markdown_text: str) -> None:
+    """Write measurement ``rows`` as JSON to ``out`` and ``markdown_text`` beside it (``.md``),
+    atomically, creating the folder."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(out, json.dumps(list(rows), indent=2))
+    atomic_write(out.with_suffix(".md"), markdown_text + "\n")
+
+
 def method_label(name: str) -> str:
     return METHOD_LABELS.get(name, name)
 

@@ -12,11 +12,9 @@ Options: any :class:`energyaction.eval.methods.MethodOptions` field (``gamma_max
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import fields
-from pathlib import Path
 from typing import Dict, List, Optional, Sequence
 
 _COORD = ("d_ee", "d_joint", "joint_mode")
@@ -33,13 +31,10 @@ def _parse(option: str, text: str):
 def run_cell(models_dir: str, method: str, option: str, value, task: str, seeds: Sequence[int],
              fixed: Optional[Dict] = None) -> Dict:
     """Evaluate ``method`` with ``option = value`` (and the ``fixed`` options) on ``task`` over ``seeds``."""
-    import torch
     from ..envs import make_env
     from . import models as M
     from .methods import MethodOptions, build_actor
     from .rollout import evaluate_actor
-    torch.set_num_threads(1)
-    M.COMPOSE_PARALLEL = False
     chosen = {**(fixed or {}), option: value}
     coord = {k: v for k, v in chosen.items() if k in _COORD}
     opts = MethodOptions(**{k: v for k, v in chosen.items() if k not in _COORD})
@@ -66,7 +61,9 @@ def sweep(models_dir: str, method: str, option: str, values: Sequence, tasks: Se
     if workers <= 1:
         return [run_cell(*j) for j in jobs]
     import multiprocessing as mp
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+    from ..experiment import _init_worker   # one thread per worker, no helper thread
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
+                             initargs=([],)) as pool:
         return list(pool.map(run_cell, *zip(*jobs)))
 
 
@@ -114,10 +111,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     md = markdown(rows, a.method)
     print(md)
     if a.out:
-        from .report import atomic_write
-        Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-        atomic_write(Path(a.out), json.dumps(rows, indent=2))
-        atomic_write(Path(a.out).with_suffix(".md"), md + "\n")
+        from .report import write_rows
+        write_rows(a.out, rows, md)
     return 0
 
 
