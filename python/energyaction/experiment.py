@@ -143,11 +143,17 @@ class ExperimentConfig:
         return MethodOptions(steps=self.steps, gamma_max=self.gamma_max, k_max=self.k_max)
 
     def eval_seeds(self, task: str) -> List[int]:
-        """Task seeds of the evaluation episodes: ``episode_seed(eval_seed + crc32(task) % 1000, k)``,
-        a stream disjoint from the demonstrations' ``episode_seed(collect_seed, k)``."""
-        import zlib
-        from .collect import episode_seed
-        return [episode_seed(self.eval_seed + zlib.crc32(task.encode()) % 1000, k) for k in range(self.episodes)]
+        """Task seeds of the evaluation episodes (:func:`evaluation_seeds`)."""
+        return evaluation_seeds(self.eval_seed, task, self.episodes)
+
+
+def evaluation_seeds(eval_seed: int, task: str, episodes: int) -> List[int]:
+    """Task seeds of ``episodes`` evaluation episodes of ``task``:
+    ``episode_seed(eval_seed + crc32(task) % 1000, k)``, a stream disjoint from the
+    demonstrations' ``episode_seed(collect_seed, k)``."""
+    import zlib
+    from .collect import episode_seed
+    return [episode_seed(int(eval_seed) + zlib.crc32(task.encode()) % 1000, k) for k in range(int(episodes))]
 
 
 # ---------------------------------------------------------------------- phases

@@ -72,16 +72,8 @@ def sampler_accuracy(models, samples: Dict[str, np.ndarray], methods: Sequence[s
 
 def held_out_samples(demo_files: Sequence[str], skip: int) -> Dict[str, np.ndarray]:
     """Samples of every demonstration after the first ``skip`` of each task."""
-    from ..train.data import load_samples, take
-    s = load_samples(demo_files)
-    demo, task = np.asarray(s["demo"]), np.asarray(s["obs/task_id"]).reshape(-1)
-    keep = np.zeros(len(demo), bool)
-    for t in np.unique(task):
-        ids = np.unique(demo[task == t])[skip:]
-        keep |= (task == t) & np.isin(demo, ids)
-    if not keep.any():
-        raise ValueError(f"skip: every demonstration is within the first {skip} of its task (nothing held out)")
-    return take(s, keep)
+    from ..train.data import demos_after_per_task, load_samples
+    return demos_after_per_task(load_samples(demo_files), skip)
 
 
 def markdown(rows: Sequence[Dict]) -> str:

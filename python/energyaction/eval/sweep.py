@@ -48,16 +48,15 @@ def run_cell(models_dir: str, method: str, option: str, value, task: str, seeds:
 
 def sweep(models_dir: str, method: str, option: str, values: Sequence, tasks: Sequence[str], episodes: int,
           eval_seed: int, workers: int = 1, fixed: Optional[Dict] = None) -> List[Dict]:
-    import zlib
-    from ..collect import episode_seed
-    valid = {f.name for f in fields(__import__("energyaction.eval.methods", fromlist=["MethodOptions"]).MethodOptions)}
+    from ..experiment import evaluation_seeds
+    from .methods import MethodOptions
+    valid = {f.name for f in fields(MethodOptions)}
     if option not in valid and option not in _COORD:
         raise ValueError(f"option: expected one of {sorted(valid | set(_COORD))}, got {option!r}")
     jobs = []
     for v in values:
         for t in tasks:
-            seeds = [episode_seed(eval_seed + zlib.crc32(t.encode()) % 1000, k) for k in range(episodes)]
-            jobs.append((models_dir, method, option, v, t, seeds, dict(fixed or {})))
+            jobs.append((models_dir, method, option, v, t, evaluation_seeds(eval_seed, t, episodes), dict(fixed or {})))
     if workers <= 1:
         return [run_cell(*j) for j in jobs]
     import multiprocessing as mp

@@ -60,16 +60,30 @@ def take(samples: Mapping[str, np.ndarray], rows: np.ndarray) -> Dict[str, np.nd
     return {k: np.asarray(v)[rows] for k, v in samples.items()}
 
 
-def first_demos_per_task(samples: Mapping[str, np.ndarray], n: int) -> Dict[str, np.ndarray]:
-    """Keep the first ``n`` demonstrations (by ``demo`` id) of every task (by ``obs/task_id``)."""
-    if n < 1:
-        raise ValueError(f"n: expected >= 1 demonstrations per task, got {n}")
+def _first_demos_mask(samples: Mapping[str, np.ndarray], n: int) -> np.ndarray:
+    """(N,) rows of the first ``n`` demonstrations (by ``demo`` id) of every task (by ``obs/task_id``)."""
     demo = np.asarray(samples["demo"])
     task = np.asarray(samples["obs/task_id"]).reshape(-1)
     keep = np.zeros(len(demo), dtype=bool)
     for t in np.unique(task):
         ids = np.unique(demo[task == t])[:n]
         keep |= (task == t) & np.isin(demo, ids)
+    return keep
+
+
+def first_demos_per_task(samples: Mapping[str, np.ndarray], n: int) -> Dict[str, np.ndarray]:
+    """Keep the first ``n`` demonstrations (by ``demo`` id) of every task (by ``obs/task_id``)."""
+    if n < 1:
+        raise ValueError(f"n: expected >= 1 demonstrations per task, got {n}")
+    return take(samples, _first_demos_mask(samples, n))
+
+
+def demos_after_per_task(samples: Mapping[str, np.ndarray], n: int) -> Dict[str, np.ndarray]:
+    """The complement of :func:`first_demos_per_task`: every demonstration after the first ``n``
+    of its task (held out from a stage 2 trained on ``n``). Raises ValueError when none is left."""
+    keep = ~_first_demos_mask(samples, n)
+    if not keep.any():
+        raise ValueError(f"skip: every demonstration is within the first {n} of its task (nothing held out)")
     return take(samples, keep)
 
 

@@ -79,6 +79,13 @@ def checkpoint_done(path: Optional[Path], steps: int) -> bool:
     return int(ck["step"]) >= steps or ck["config"].get("role") == "untrained"
 
 
+def bimanual_encoder(samples: Mapping[str, np.ndarray], layout: ObservationLayout) -> ConditionEncoder:
+    """Condition statistics fitted on bimanual rows seen from both arms (each row twice)."""
+    n = len(samples["target"])
+    both = {k: np.concatenate([np.asarray(v), np.asarray(v)]) for k, v in samples.items()}
+    return ConditionEncoder(layout).fit(both, both["history"], np.repeat([0, 1], n))
+
+
 def _num_tasks() -> int:
     from .. import tasks
     return len(tasks.names())
@@ -123,13 +130,11 @@ def finetune_arm(pretrained: TrainedPolicy, samples: Mapping[str, np.ndarray], a
     policy = P.policy_from_config(pretrained.policy.config)
     policy.load_state_dict(copy.deepcopy(pretrained.policy.state_dict()))
     if pretrained.encoder is None:
-        n = len(samples["target"])
-        both = {k: np.concatenate([np.asarray(v), np.asarray(v)]) for k, v in samples.items()}
         layout = ObservationLayout.from_observation(samples, num_tasks=_num_tasks())
         if layout.arm_cond_dim != int(pretrained.policy.config.cond_dim):
             raise ValueError(f"pretrained: untrained policy takes cond_dim {pretrained.policy.config.cond_dim}, "
                              f"the bimanual samples give {layout.arm_cond_dim}")
-        encoder = ConditionEncoder(layout).fit(both, both["history"], np.repeat([0, 1], n))
+        encoder = bimanual_encoder(samples, layout)
     else:
         encoder = ConditionEncoder.from_state_dict(pretrained.encoder.state_dict())
     arrays = unimanual_arrays(samples, encoder, arm=arm)
@@ -153,8 +158,6 @@ def train_joint(samples: Mapping[str, np.ndarray], layout: ObservationLayout, ki
 
     Its encoder is fitted on the bimanual rows (both arms' views)."""
     train = train or TrainConfig(desc="joint")
-    n = len(samples["target"])
-    both = {k: np.concatenate([np.asarray(v), np.asarray(v)]) for k, v in samples.items()}
-    encoder = ConditionEncoder(layout).fit(both, both["history"], np.repeat([0, 1], n))
+    encoder = bimanual_encoder(samples, layout)
     policy = P.joint_policy(kind, cond_dim=2 * encoder.arm_dim, **dict(policy_fields or {}))
     return fit_policy(policy, joint_arrays(samples, encoder), encoder, "joint", train, checkpoint, resume)
