@@ -6,7 +6,6 @@ can overlay a denoising trajectory returned by a sampler, decoded to the landsca
 from __future__ import annotations
 
 import os
-import tempfile
 from typing import Any, Optional, Sequence
 
 import numpy as np
@@ -56,20 +55,27 @@ def trajectory_coordinates(trajectory: Any, axis0: int, axis1: int, codec: Optio
 
 
 def save_figure(fig, path: str, dpi: int = 120) -> str:
-    """Write ``fig`` as PNG to ``path`` atomically (temporary file in the same folder, then rename)."""
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp_", suffix=".png", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format="png", dpi=dpi)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    """Write ``fig`` as PNG to ``path`` atomically (temporary file in the same folder, then
+    rename), with the umask's permissions (0644 usually, not mkstemp's 0600)."""
+    import io
+
+    from .data import atomic_write
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
+    atomic_write(os.fspath(path), buf.getvalue())
+    return os.fspath(path)
+
+
+def _clip_to_box(start: np.ndarray, inside: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Where the segment from ``inside`` (in the box) towards ``start`` leaves the box [lo, hi]."""
+    d = start - inside
+    t = 1.0
+    for k in range(2):
+        if d[k] > 0:
+            t = min(t, (hi[k] - inside[k]) / d[k])
+        elif d[k] < 0:
+            t = min(t, (lo[k] - inside[k]) / d[k])
+    return inside + max(0.0, t) * d
 
 
 def plot_energy_landscape(landscape: Landscape, quantity: str = "total", *, trajectory: Any = None,
@@ -115,18 +121,31 @@ def plot_energy_landscape(landscape: Landscape, quantity: str = "total", *, traj
     fig.colorbar(cs, ax=ax, label=f"log10 {quantity}" if log else quantity)
     ax.contour(landscape.values0, landscape.values1, data, levels=min(int(levels), 10), colors="k",
                linewidths=0.4, alpha=0.5)
+    lo = np.array([landscape.values0[0], landscape.values1[0]], np.float64)
+    hi = np.array([landscape.values0[-1], landscape.values1[-1]], np.float64)
     if marker is not None:
         m = np.asarray(marker, dtype=np.float64)
         if m.shape != (2,):
             raise ValueError(f"marker: expected shape (2,), got {m.shape}")
-        ax.plot(m[0], m[1], marker="+", color="w", markersize=12, mew=2)
+        ax.plot(m[0], m[1], marker="+", color="w", markersize=12, mew=2, ls="none", label="marked action")
     if trajectory is not None:
         xy = trajectory_coordinates(trajectory, landscape.axis0, landscape.axis1, codec, row)
         ax.plot(xy[:, 0], xy[:, 1], "-", color="tab:red", lw=1.5)
         ax.plot(xy[:, 0], xy[:, 1], ".", color="tab:red", ms=6)
-        ax.plot(xy[0, 0], xy[0, 1], "o", color="tab:red", mfc="none", ms=9, label="x_0")
-        ax.plot(xy[-1, 0], xy[-1, 1], "*", color="tab:orange", ms=14, mec="k", label="sample")
-        ax.legend(loc="upper right", fontsize=8)
+        start = xy[0]
+        if np.all(start >= lo) and np.all(start <= hi):
+            ax.plot(start[0], start[1], "o", color="tab:red", mfc="none", ms=9, ls="none", label="start (x_0)")
+        else:
+            # The noise sample often lies outside the window: mark where the path enters it.
+            inside = next((p for p in xy if np.all(p >= lo) and np.all(p <= hi)), None)
+            if inside is not None:
+                edge = _clip_to_box(start, inside, lo, hi)
+                ax.plot(edge[0], edge[1], "o", color="tab:red", mfc="none", ms=9, ls="none", clip_on=False,
+                        label=f"start (x_0 at {start[0]:.2f}, {start[1]:.2f}: path enters here)")
+        ax.plot(xy[-1, 0], xy[-1, 1], "*", color="tab:orange", ms=14, mec="k", ls="none", label="sample")
+    if ax.get_legend_handles_labels()[0]:
+        # Below the axes, so that it never covers the contours or the path.
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, fontsize=7, frameon=False)
     ax.set_xlabel(f"{ACTION_AXES[landscape.axis0]} (m)" if landscape.axis0 % 8 < 3 else ACTION_AXES[landscape.axis0])
     ax.set_ylabel(f"{ACTION_AXES[landscape.axis1]} (m)" if landscape.axis1 % 8 < 3 else ACTION_AXES[landscape.axis1])
     ax.set_xlim(landscape.values0[0], landscape.values0[-1])

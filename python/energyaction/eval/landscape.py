@@ -44,7 +44,7 @@ def decision_landscape(models_dir, task: str, seed: int, path, kind: str = "flow
         ax = fig.add_subplot(1, 3, k + 1)
         viz.plot_energy_landscape(land, q, trajectory=res, ax=ax, log=True, marker=(action[i0], action[i1]),
                                   title={"total": "E_total", "comp": "E_comp", "coord": "E_coord"}[q])
-    fig.suptitle(f"{task}, first decision of episode seed {seed}: energies around the sampled action "
+    fig.suptitle(f"{task}, first decision of an evaluation episode: energies around the sampled action "
                  f"(red: {FLOW_STEPS['composed']}-step denoising trajectory)")
     fig.subplots_adjust(wspace=0.45, top=0.85)
     return Path(viz.save_figure(fig, str(path)))

@@ -179,58 +179,153 @@ def _json_default(o):
 
 
 def _savefig(fig, path) -> Path:
+    """PNG (120 dpi, tight box) written atomically with the umask's permissions (0644 usually)."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
     return atomic_write(path, buf.getvalue())
 
 
-def plot_success_vs_demos(averages: Sequence[Mapping], path) -> Path:
-    """Task-averaged success vs number of demonstrations, one line per method (± std over seeds)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def _figure(width: float, height: float, **subplots):
+    """An Agg figure and its axes without pyplot (no global state; safe in notebooks and threads)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(width, height))
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(**subplots)
 
-    fig, ax = plt.subplots(figsize=(6, 4))
-    demos = sorted({a["demos"] for a in averages})
-    for m in dict.fromkeys(a["method"] for a in averages):
-        pts = sorted((a["demos"], a["success_mean"], a["success_std"]) for a in averages if a["method"] == m)
-        x, y, e = (np.array(v) for v in zip(*pts))
-        ax.errorbar(x, y, yerr=e, marker="o", capsize=3, label=method_label(m))
-    if len(demos) > 1 and demos[0] > 0:
-        ax.set_xscale("log")
+
+def success_vs_demos_figure(averages: Sequence[Mapping], ax=None):
+    """Task-averaged success (mean ± std over training seeds) against the number of
+    demonstrations per task, one series per method.
+
+    The x axis is categorical: one tick per demonstration count that was run, labelled with the
+    count (equal spacing, which reads like a log axis for 1, 5, 10, 20, 100), so a study with a
+    single count shows one labelled tick instead of a 19-21 numeric axis. Series are dodged
+    sideways so their error bars do not overlap; the legend sits outside the axes. Returns the
+    matplotlib Figure."""
+    if ax is None:
+        fig, ax = _figure(6.4, 3.8)
+    else:
+        fig = ax.figure
+    demos = sorted({int(a["demos"]) for a in averages})
+    methods = list(dict.fromkeys(a["method"] for a in averages))
+    pos = {n: i for i, n in enumerate(demos)}
+    width = 0.5 / max(1, len(methods))
+    for j, m in enumerate(methods):
+        pts = sorted((int(a["demos"]), a["success_mean"], a["success_std"]) for a in averages if a["method"] == m)
+        if not pts:
+            continue
+        n, y, e = (np.array(v, dtype=np.float64) for v in zip(*pts))
+        x = np.array([pos[int(k)] for k in n]) + (j - (len(methods) - 1) / 2) * width
+        ax.errorbar(x, y, yerr=np.nan_to_num(e), marker="o", ms=5, capsize=3, lw=1.4, label=method_label(m))
+    ax.set_xticks(range(len(demos)))
+    ax.set_xticklabels([str(n) for n in demos])
+    ax.set_xlim(-0.5, len(demos) - 0.5)
     ax.set_xlabel("bimanual demonstrations per task")
-    ax.set_ylabel("success rate (%)")
+    ax.set_ylabel("success rate (%), mean ± std over seeds")
     ax.set_ylim(-2, 102)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    out = _savefig(fig, path)
-    plt.close(fig)
-    return out
+    ax.grid(axis="y", alpha=0.3)
+    if methods:
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, frameon=False)
+    return fig
+
+
+def plot_success_vs_demos(averages: Sequence[Mapping], path) -> Path:
+    """:func:`success_vs_demos_figure` written as PNG to ``path``."""
+    return _savefig(success_vs_demos_figure(averages), path)
+
+
+def _step_hist(rows: Sequence[Mapping], method: str) -> Dict[int, int]:
+    hist: Dict[int, int] = defaultdict(int)
+    for r in rows:
+        if r["method"] == method:
+            for k, c in r["steps_histogram"].items():
+                hist[int(k)] += int(c)
+    return dict(hist)
+
+
+def step_histograms_figure(rows: Sequence[Mapping]):
+    """Denoising steps per action (pooled over tasks and demos).
+
+    Methods whose actions all take the same number of steps (fixed-step methods) are not given a
+    histogram of one bar: they are drawn as dashed vertical reference lines in every panel. Each
+    method with a varying step count (Algorithms 1/2) gets a panel; all panels share both axes.
+    Returns the matplotlib Figure."""
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    hists = {m: _step_hist(rows, m) for m in methods}
+    fixed = [m for m in methods if len(hists[m]) == 1]
+    varying = [m for m in methods if len(hists[m]) > 1]
+    panels = varying or [None]
+    fig, axes = _figure(3.2 * len(panels) + 0.4, 3.0, nrows=1, ncols=len(panels), sharex=True, sharey=True,
+                        squeeze=False)
+    axes = axes[0]
+    colors = ["#1f77b4", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf"]
+    all_steps = [k for h in hists.values() for k in h]
+    for ax, m in zip(axes, panels):
+        if m is not None:
+            h = hists[m]
+            ks = sorted(h)
+            total = sum(h.values())
+            ax.bar(ks, [h[k] / total for k in ks], width=0.8, color="#7f7f7f", alpha=0.85,
+                   label=f"{method_label(m)} (mean {sum(k * c for k, c in h.items()) / total:.1f})")
+            ax.set_title(method_label(m), fontsize=9)
+        by_steps: Dict[int, List[str]] = defaultdict(list)   # methods with equal step counts share a line
+        for f in fixed:
+            by_steps[next(iter(hists[f]))].append(method_label(f))
+        for i, (k, names) in enumerate(sorted(by_steps.items())):
+            ax.axvline(k, color=colors[i % len(colors)], ls="--", lw=1.5, label=f"{', '.join(names)}: {k} steps")
+        ax.set_xlabel("denoising steps per action")
+        ax.grid(axis="y", alpha=0.3)
+    axes[0].set_ylabel("fraction of actions")
+    if all_steps:
+        axes[0].set_xlim(min(0, min(all_steps) - 1), max(all_steps) + 2)
+    axes[0].set_ylim(0, 1.05)
+    handles, labels = [], []
+    for ax in axes:
+        for h, l in zip(*ax.get_legend_handles_labels()):
+            if l not in labels:
+                handles.append(h)
+                labels.append(l)
+    if handles:
+        fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=min(3, len(labels)),
+                   fontsize=8, frameon=False)
+    return fig
 
 
 def plot_step_histograms(rows: Sequence[Mapping], path) -> Path:
-    """Distribution of denoising steps per action for each method (pooled over tasks/demos)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    """:func:`step_histograms_figure` written as PNG to ``path``."""
+    return _savefig(step_histograms_figure(rows), path)
 
-    methods = list(dict.fromkeys(r["method"] for r in rows))
-    fig, axes = plt.subplots(1, max(1, len(methods)), figsize=(2.6 * max(1, len(methods)), 2.6), squeeze=False)
-    for ax, m in zip(axes[0], methods):
-        hist: Dict[int, int] = defaultdict(int)
-        for r in rows:
-            if r["method"] == m:
-                for k, c in r["steps_histogram"].items():
-                    hist[int(k)] += int(c)
-        if hist:
-            ks = sorted(hist)
-            total = sum(hist.values())
-            ax.bar(ks, [hist[k] / total for k in ks], width=0.8)
-            mean = sum(k * c for k, c in hist.items()) / total
-            ax.set_title(f"{method_label(m)}\nmean {mean:.2f}", fontsize=7)
-        ax.set_xlabel("steps", fontsize=7)
-        ax.tick_params(labelsize=6)
-    axes[0][0].set_ylabel("fraction of actions", fontsize=7)
-    out = _savefig(fig, path)
-    plt.close(fig)
-    return out
+
+def replot(folder) -> List[Path]:
+    """Redraw ``success_vs_demos.png`` and ``denoising_steps.png`` of a written report folder from
+    its ``results.json`` (e.g. after a change of the figure style); returns the paths."""
+    folder = Path(folder)
+    src = folder / "results.json"
+    try:
+        summary = json.loads(src.read_text())
+    except OSError as e:
+        raise OSError(f"folder: cannot read {str(src)!r}: {e}") from e
+    except json.JSONDecodeError as e:
+        raise ValueError(f"folder: {str(src)!r} is not valid JSON: {e}") from e
+    if not isinstance(summary, dict) or "rows" not in summary or "averages" not in summary:
+        raise ValueError(f"folder: {str(src)!r} is not an energyaction report (expected 'rows' and 'averages')")
+    return [plot_success_vs_demos(summary["averages"], folder / "success_vs_demos.png"),
+            plot_step_histograms(summary["rows"], folder / "denoising_steps.png")]
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """``python -m energyaction.eval.report FOLDER...``: :func:`replot` each report folder."""
+    import argparse
+    p = argparse.ArgumentParser(prog="python -m energyaction.eval.report", description=replot.__doc__.split("\n")[0])
+    p.add_argument("folders", nargs="+", help="report folders holding results.json")
+    args = p.parse_args(argv)
+    for f in args.folders:
+        for path in replot(f):
+            print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+    sys.exit(main())
