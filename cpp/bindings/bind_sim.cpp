@@ -1,5 +1,6 @@
 // energyaction._core.sim: Bullet scene, Panda dual-arm scene and keypose executor.
 #include <pybind11/eigen.h>
+#include <pybind11/functional.h>
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
@@ -302,6 +303,7 @@ void bind_sim(py::module_& m) {
       .def_readwrite("blocked_force", &ExecutorOptions::blocked_force)
       .def_readwrite("stop_on_failure", &ExecutorOptions::stop_on_failure)
       .def_readwrite("record_every", &ExecutorOptions::record_every)
+      .def_readwrite("on_record", &ExecutorOptions::on_record)  // GIL re-acquired by pybind11/functional.h
       .def_property(
           "ik_max_iterations", [](const ExecutorOptions& o) { return o.ik.max_iterations; },
           [](ExecutorOptions& o, int v) { o.ik.max_iterations = v; })

@@ -344,6 +344,7 @@ ExecutionReport DualPandaScene::execute_keyposes(const Eigen::Ref<const RowMatri
     Eigen::Matrix<double, 1, 17> row;
     row << scene_.time() - t_start, arms_[0].keypose().transpose(), arms_[1].keypose().transpose();
     samples.push_back(row);
+    if (opt.on_record) opt.on_record(row(0));
   };
   if (opt.record_every > 0) record();
 

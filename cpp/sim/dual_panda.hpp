@@ -14,6 +14,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <array>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -130,6 +131,10 @@ struct ExecutorOptions {
   double blocked_force = 5.0;        ///< N, contact force on an arm (not a held object) that marks "blocked"
   bool stop_on_failure = true;       ///< stop after the first keypose an arm fails to reach
   int record_every = 0;              ///< > 0: sample ExecutionReport::trajectory every this many steps
+  /// With record_every > 0: called after each trajectory sample with the simulated time (s) since the
+  /// start of the call (viewers, video frames). It may read the scene (poses, rendering) but must
+  /// not step or modify it; an exception it throws ends execute_keyposes.
+  std::function<void(double)> on_record;
   kinematics::IkOptions ik = default_ik();  ///< IK settings (warm start = current joints)
   /// position 1e-4 m, orientation 1e-3 rad, 300 iterations, 8 seeded restarts.
   static kinematics::IkOptions default_ik();

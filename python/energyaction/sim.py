@@ -708,6 +708,7 @@ _EXECUTOR_OPTIONS = (
     "blocked_force",
     "stop_on_failure",
     "record_every",
+    "on_record",
     "ik_max_iterations",
     "ik_num_restarts",
     "ik_seed",
@@ -965,8 +966,12 @@ class DualPandaScene:
         Options: cartesian, cartesian_step (m), velocity_scale, min_segment_time (s),
         settle_timeout (s), settle_velocity (rad/s), joint_tolerance (rad), position_tolerance (m),
         orientation_tolerance (rad), gripper_timeout (s), gripper_settle_velocity (m/s),
-        blocked_force (N), stop_on_failure, record_every (steps), ik_max_iterations,
-        ik_num_restarts, ik_seed, ik_position_tolerance, ik_orientation_tolerance.
+        blocked_force (N), stop_on_failure, record_every (steps), on_record (callable ``f(t)``
+        called after each trajectory sample, ``t`` s since the call started; it may read or render
+        the scene but must not step or modify it), ik_max_iterations, ik_num_restarts, ik_seed,
+        ik_position_tolerance, ik_orientation_tolerance. Without ``on_record``, the callback of
+        :meth:`set_frame_callback` (if any) is used, every ``every`` steps unless ``record_every``
+        is given.
         """
         k = np.asarray(keyposes, dtype=np.float64)
         if k.ndim == 1:
@@ -977,8 +982,30 @@ class DualPandaScene:
         for name, value in options.items():
             if name not in _EXECUTOR_OPTIONS:
                 raise TypeError(f"unexpected executor option {name!r}; expected one of {', '.join(_EXECUTOR_OPTIONS)}")
+            if name == "on_record" and value is not None and not callable(value):
+                raise ValueError(f"on_record: expected a callable f(t) or None, got {type(value).__name__}")
             setattr(o, name, value)
+        hook = getattr(self, "_frame_hook", None)
+        if hook is not None and options.get("on_record") is None:
+            o.on_record = hook[0]
+            if "record_every" not in options:
+                o.record_every = hook[1]
         return _report(self._c.execute_keyposes(keyposes=np.ascontiguousarray(k), options=o))
+
+    def set_frame_callback(self, callback, every: int = 1) -> None:
+        """Intermediate physics frames of :meth:`execute_keyposes` (viewers, episode videos):
+        ``callback(t)`` runs every ``every`` physics steps (``t``: simulated s since that call
+        started; :attr:`time` is the scene clock) while keyposes execute. The callback may read
+        and render the scene but must not step or modify it; an exception it raises ends the
+        execution. ``callback=None`` removes it."""
+        if callback is None:
+            self._frame_hook = None
+            return
+        if not callable(callback):
+            raise ValueError(f"callback: expected a callable f(t) or None, got {type(callback).__name__}")
+        if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
+            raise ValueError(f"every: expected an integer >= 1 (physics steps), got {every!r}")
+        self._frame_hook = (callback, int(every))
 
     def snapshot(self):
         """Full state (scene + gripper commands + grasp-assist state)."""
