@@ -11,7 +11,7 @@ SYS_PKGS  := cmake g++ make pkg-config libbullet-dev liburdfdom-dev libeigen3-de
              libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri libgtest-dev libtinyxml-dev ccache
 TORCH_PIN ?= torch==2.13.0
 
-.PHONY: all sysdeps pydeps install demo test test-cpp test-python bench clean
+.PHONY: all sysdeps sysdeps-viewer pydeps install demo test test-cpp test-python bench clean
 
 all: install
 
@@ -26,6 +26,17 @@ pydeps:
 	@$(PYTHON) -c "import torch" 2>/dev/null || $(PIP) install -q $(TORCH_PIN)
 	@$(PIP) install -q "scikit-build-core>=0.9" "pybind11>=2.12" "numpy>=1.23" "matplotlib>=3.6" \
 	  "h5py>=3.8" "gymnasium>=0.29" "tqdm>=4.60" "pytest>=7" "scipy>=1.10" "pybullet>=3.2"
+	@$(PIP) install -q "imageio>=2.28" "imageio-ffmpeg>=0.4.9" "viser>=1.0" "nbclient>=0.9" "nbformat>=5.9" \
+	  "ipykernel>=6"
+
+# Headless browser for the viewer's page test (tests/python/test_viewer_browser.py).
+VIEWER_SYS_PKGS := chromium
+sysdeps-viewer:
+	@missing=$$(for p in $(VIEWER_SYS_PKGS); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+	if [ -n "$$missing" ]; then \
+	  echo "installing system packages: $$missing"; \
+	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq $$missing; \
+	fi
 
 # --no-build-isolation reuses the cached CMake build dir (build/<wheel_tag>) between installs.
 install: sysdeps pydeps
@@ -41,7 +52,7 @@ test-cpp: sysdeps pydeps
 	cmake --build $(CPP_BUILD) -j $(JOBS)
 	cd $(CPP_BUILD) && ctest --output-on-failure -j $(JOBS)
 
-test-python: install
+test-python: install sysdeps-viewer
 	cd tests/python && $(PYTHON) -m pytest -q -rs --durations=15 .
 
 test: test-cpp test-python

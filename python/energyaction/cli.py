@@ -54,7 +54,25 @@ def build_parser() -> argparse.ArgumentParser:
     collect_mod.add_arguments(collect)
     collect.set_defaults(func=collect_mod.run_from_args)
     _add_learning_commands(sub)
+    _add_viewer_commands(sub)
     return parser
+
+
+def _add_viewer_commands(sub) -> None:
+    """record (episode videos) and view (live web viewer): energyaction.viewer.commands."""
+    import argparse as _argparse
+
+    from .viewer import commands as viewer_commands
+    doc = viewer_commands.__doc__ or ""
+    for name, add, run, help_text in (
+            ("record", viewer_commands.add_record_arguments, viewer_commands.run_record,
+             "record one episode (expert or a trained method) as MP4/GIF with intermediate physics frames"),
+            ("view", viewer_commands.add_view_arguments, viewer_commands.run_view,
+             "live web viewer (viser) of an episode, its decisions and energies (127.0.0.1 by default)")):
+        p = sub.add_parser(name, help=help_text, description=help_text, epilog=doc.split("\n\n", 1)[1],
+                           formatter_class=_argparse.RawDescriptionHelpFormatter)
+        add(p)
+        p.set_defaults(func=run)
 
 
 def _add_learning_commands(sub) -> None:
