@@ -73,13 +73,16 @@ def run(args: argparse.Namespace) -> int:
     summary = run_experiment(cfg, title="energyaction demo")
     out = Path(cfg.out)
     landscape = write_landscape(cfg, out)
+    from .viewer.recording import record_demo_gif   # README GIF; a failure only warns
+    gif = record_demo_gif(stage2_dir(cfg, cfg.seeds[0], cfg.demos[-1]), cfg.bimanual_tasks[0],
+                          cfg.eval_seeds(cfg.bimanual_tasks[0])[0], out / "episode.gif")
     print()
     print(summary["markdown"])
     t = summary["meta"]["timings_s"]
     print("wall time: " + ", ".join(f"{k} {v:.1f}s" for k, v in t.items()) + f" (+ landscape; total "
           f"{time.perf_counter() - t0:.1f}s)")
     print(f"wrote {out}/results.json, table.md, table.csv, success_vs_demos.png, denoising_steps.png"
-          + (f", {landscape.name}" if landscape else ""))
+          + (f", {landscape.name}" if landscape else "") + (f", {gif.name}" if gif else ""))
     return 0
 
 
