@@ -2,6 +2,7 @@
 decision inspector behind the viewer, and the viewer server (without a browser)."""
 import os
 import stat
+import time
 import urllib.request
 import warnings
 
@@ -239,3 +240,62 @@ def test_viewer_warns_when_exposed():
         exposure_warning("127.0.0.1", 1)
     with pytest.warns(RuntimeWarning, match="authentication"):
         exposure_warning("0.0.0.0", 8080)
+
+
+# ---------------------------------------------------------------------------- with a stage-2 folder
+@pytest.fixture(scope="module")
+def stage2(tmp_path_factory):
+    """A real stage-2 folder (energyaction.train.transfer.run_stage2) with flow and DDPM arms, prior
+    and joint policy, trained for a handful of steps: the layout `energyaction experiment` writes."""
+    from energyaction import tasks as registry
+    from energyaction.collect import collect
+    from energyaction.policies.features import ObservationLayout
+    from energyaction.train.data import load_samples
+    from energyaction.train.stages import untrained_unimanual
+    from energyaction.train.transfer import Stage2Config, run_stage2
+    d = tmp_path_factory.mktemp("stage2")
+    collect(TASK, 2, 0, str(d / "demos.h5"), progress=False)
+    samples = load_samples([str(d / "demos.h5")])
+    layout = ObservationLayout.from_observation(samples, num_tasks=len(registry.names()))
+    small = {"network": {"hidden": 32, "depth": 1}}
+    pre = {k: untrained_unimanual(layout, k, small) for k in ("flow", "ddpm")}
+    cfg = Stage2Config(finetune_steps=5, prior_steps=5, joint_steps=5, batch_size=16, progress=False,
+                       arm_kinds=("flow", "ddpm"), coordination=False, calibrate=False, policy_fields=small)
+    run_stage2(pre, samples, layout, d / "models", cfg)
+    return d / "models"
+
+
+@pytest.mark.slow
+def test_session_and_viewer_with_trained_models(stage2):
+    from energyaction.viewer import DecisionSettings, EpisodeSession, Viewer
+    s = EpisodeSession(TASK, models=stage2, seed=0)
+    assert s.trained and s.source == "policy" and s.has_joint()
+    assert s.available_kinds() == {"left": ["flow", "ddpm"], "right": ["flow", "ddpm"]}
+    v_joint = s.decide(DecisionSettings(method="joint", candidates=2, resolution=5))
+    v_mixed = s.decide(DecisionSettings(left_kind="ddpm", right_kind="flow", candidates=2, resolution=5))
+    assert v_mixed.sampler == "ddpm" and not np.allclose(v_joint.action, v_mixed.action)
+    with pytest.raises(ValueError, match="left_kind"):
+        s.decide(DecisionSettings(left_kind="ddim"))
+    s.step()                                              # executes the sampled action
+    assert s.t == 1
+    with Viewer(TASK, models=stage2, port=0, landscape=False, speed=0.0) as v:
+        assert "joint" in v._method.options and v._left_kind.options == ("flow", "ddpm")
+        v._method.value = "joint"
+        assert v.view.settings.method == "joint"
+        v._left_kind.value = "ddpm"
+        assert v.view.settings.left_kind == "ddpm" and v.error is None
+        v.play()
+        deadline = time.monotonic() + 60
+        while v.session.t == 0 and time.monotonic() < deadline:
+            time.sleep(0.1)
+        v.pause()
+        assert v.session.t >= 1
+
+
+@needs_egl
+@pytest.mark.slow
+def test_record_a_trained_method(stage2, tmp_path):
+    from energyaction.viewer import record_episode
+    res = record_episode(TASK, tmp_path / "full.mp4", method="full[ddpm+flow]", models=stage2, fps=10, width=96,
+                         height=64, max_keyposes=2)
+    assert res.keyposes >= 1 and res.num_frames > 2 and res.path.exists()
