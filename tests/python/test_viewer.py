@@ -299,3 +299,12 @@ def test_record_a_trained_method(stage2, tmp_path):
     res = record_episode(TASK, tmp_path / "full.mp4", method="full[ddpm+flow]", models=stage2, fps=10, width=96,
                          height=64, max_keyposes=2)
     assert res.keyposes >= 1 and res.num_frames > 2 and res.path.exists()
+
+
+def test_view_command_serves_for_a_while_and_stops(capsys, tmp_path):
+    assert cli.main(["view", "--task", TASK, "--port", "0", "--duration", "0.5", "--speed", "0"]) == 0
+    assert "http://127.0.0.1:" in capsys.readouterr().out
+    assert cli.main(["view", "--task", TASK, "--models", str(tmp_path / "missing"), "--port", "0",
+                     "--duration", "0"]) == 1
+    assert "models" in capsys.readouterr().err
+    assert cli.main(["view", "--task", TASK, "--method", "nope", "--port", "0", "--duration", "0"]) == 2

@@ -104,8 +104,12 @@ def run_view(args: argparse.Namespace) -> int:
     from .session import DecisionSettings
     if args.port > 65535:
         raise ValueError(f"port: expected an integer in [0, 65535], got {args.port}")
-    v = Viewer(args.task, args.models, seed=args.seed, host=args.host, port=args.port, speed=args.speed,
-               settings=DecisionSettings(method=args.method))
+    try:
+        v = Viewer(args.task, args.models, seed=args.seed, host=args.host, port=args.port, speed=args.speed,
+                   settings=DecisionSettings(method=args.method))
+    except OSError as e:
+        print(f"energyaction view: error: {e}", file=sys.stderr)
+        return 1
     print(f"energyaction viewer: {v.url} (Ctrl-C to stop)", flush=True)
     try:
         end = None if args.duration is None else time.monotonic() + float(args.duration)

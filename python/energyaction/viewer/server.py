@@ -138,8 +138,8 @@ class Viewer:
             with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
                 s.bind((LOOPBACK if host in ("localhost", LOOPBACK) else host, 0))
                 port = s.getsockname()[1]
-        self.session = EpisodeSession(task, models, seed=seed, source=source)
         self.settings = (settings or DecisionSettings()).validated()
+        self.session = EpisodeSession(task, models, seed=seed, source=source)
         if not self.session.trained and self.settings.method == "joint":
             self.settings = replace(self.settings, method="full")
         self.frame_every = int(frame_every)
