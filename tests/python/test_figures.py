@@ -147,3 +147,11 @@ def test_replot_rewrites_a_report_folder(tmp_path):
     (tmp_path / "x" / "results.json").write_text("[]")
     with pytest.raises(ValueError, match="folder"):
         report.replot(tmp_path / "x")
+
+
+def test_replot_command(tmp_path, capsys):
+    from energyaction.eval import replot
+    report.write_report(_records(), tmp_path)
+    assert replot.main([str(tmp_path)]) == 0
+    assert "success_vs_demos.png" in capsys.readouterr().out
+    assert replot.main([str(tmp_path / "missing")]) == 2

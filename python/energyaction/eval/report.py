@@ -313,19 +313,3 @@ def replot(folder) -> List[Path]:
     return [plot_success_vs_demos(summary["averages"], folder / "success_vs_demos.png"),
             plot_step_histograms(summary["rows"], folder / "denoising_steps.png")]
 
-
-def main(argv: Optional[Sequence[str]] = None) -> int:
-    """``python -m energyaction.eval.report FOLDER...``: :func:`replot` each report folder."""
-    import argparse
-    p = argparse.ArgumentParser(prog="python -m energyaction.eval.report", description=replot.__doc__.split("\n")[0])
-    p.add_argument("folders", nargs="+", help="report folders holding results.json")
-    args = p.parse_args(argv)
-    for f in args.folders:
-        for path in replot(f):
-            print(f"wrote {path}")
-    return 0
-
-
-if __name__ == "__main__":
-    import sys
-    sys.exit(main())
