@@ -2,9 +2,12 @@
 // keypose executor reports, arm-arm contacts, determinism of whole episodes.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <random>
+#include <stdexcept>
+#include <vector>
 
 #include "kinematics/chain.hpp"
 #include "sim/dual_panda.hpp"
@@ -280,4 +283,33 @@ TEST(SimDualPanda, EpisodesAreDeterministicAndSnapshotsReproduce) {
   EXPECT_TRUE(bit_equal(a.scene().state_vector(), end1));
   EXPECT_EQ(r1.steps, r2.steps);
   EXPECT_EQ(r1.peak_contact_force, r2.peak_contact_force);
+}
+
+TEST(SimDualPanda, OnRecordCallbackSeesIntermediateStatesAndChangesNothing) {
+  const auto seq = rows({{down(0.55, 0.3, 0.2, 1), down(0.5, -0.3, 0.25, 0)}});
+  DualPandaScene a, b;
+  ExecutorOptions opt;
+  opt.record_every = 4;
+  std::vector<double> times, xs;
+  opt.on_record = [&](double t) {
+    times.push_back(t);
+    xs.push_back(a.left().tcp_pose().translation().x());
+  };
+  const ExecutionReport ra = a.execute_keyposes(seq, opt);
+  ASSERT_TRUE(ra.success());
+  // One call per trajectory sample, at the sample times, with the arm moving in between.
+  ASSERT_EQ(static_cast<Eigen::Index>(times.size()), ra.trajectory.rows());
+  for (size_t k = 0; k < times.size(); ++k) EXPECT_EQ(times[k], ra.trajectory(static_cast<Eigen::Index>(k), 0));
+  EXPECT_GT(xs.back() - xs.front(), 0.05);
+  std::vector<double> sorted = xs;
+  sorted.erase(std::unique(sorted.begin(), sorted.end()), sorted.end());
+  EXPECT_GT(sorted.size(), 10u);
+  // Reading the scene in the callback leaves the physics bit-identical to a run without it.
+  ExecutorOptions plain;
+  plain.record_every = 4;
+  b.execute_keyposes(seq, plain);
+  EXPECT_TRUE(bit_equal(a.scene().state_vector(), b.scene().state_vector()));
+  // An exception from the callback ends the execution.
+  opt.on_record = [](double) { throw std::runtime_error("stop"); };
+  EXPECT_THROW(a.execute_keyposes(seq, opt), std::runtime_error);
 }
