@@ -26,6 +26,8 @@ pydeps:
 	@$(PYTHON) -c "import torch" 2>/dev/null || $(PIP) install -q $(TORCH_PIN)
 	@$(PIP) install -q "scikit-build-core>=0.9" "pybind11>=2.12" "numpy>=1.23" "matplotlib>=3.6" \
 	  "h5py>=3.8" "gymnasium>=0.29" "tqdm>=4.60" "pytest>=7" "scipy>=1.10" "pybullet>=3.2"
+	@# Ray (the optional .[ray] extra, experiment --backend ray); its requirements do not include torch.
+	@$(PYTHON) -c "import ray" 2>/dev/null || $(PIP) install -q "ray>=2.9"
 
 # --no-build-isolation reuses the cached CMake build dir (build/<wheel_tag>) between installs.
 install: sysdeps pydeps

@@ -11,8 +11,11 @@ extended run (more seeds, more N, more methods) only does what is missing:
     <out>/eval/seed<s>_n<N>/<method>__<task>.json            one evaluated cell
     <out>/results.json table.md table.csv *.png              the report
 
-Work is spread over ``workers`` processes phase by phase (collection per task, stage 1 per
-(seed, kind), stage 2 per (seed, N), evaluation per cell); each worker uses one thread.
+The work is a dependency graph of units (collection per task, stage 1 per (seed, kind), stage 2
+per (seed, N), evaluation per cell; :func:`build_graph`, :mod:`energyaction.backends`) run in this
+process (``--workers 1``), on ``--workers`` local processes, or on a Ray cluster
+(``--backend ray [--ray-address ADDR]``); a unit starts as soon as its inputs exist and each
+worker uses one thread. ``--dry-run`` lists the units that would run with their estimated cost.
 Training seeds vary the network initialisation and minibatches; the demonstrations and the
 evaluation episodes (task seeds disjoint from the demonstrations') are the same for every seed.
 """
@@ -25,7 +28,6 @@ import os
 import re
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
@@ -78,6 +80,9 @@ class ExperimentConfig:
     collect_seed: int = 0
     eval_seed: int = 1_000_003
     workers: int = 1
+    #: "local" (serial for workers == 1, else a process pool) or "ray" (energyaction.backends).
+    backend: str = "local"
+    ray_address: Optional[str] = None    # existing Ray cluster ("host:port" / "auto"); None: local loopback one
     device: str = "auto"
     progress: bool = True
     max_keyposes: Optional[int] = None
@@ -107,6 +112,19 @@ class ExperimentConfig:
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name}: expected >= 1, got {getattr(self, name)}")
         self.demos = sorted({int(n) for n in self.demos})
+        if self.backend not in ("local", "ray"):
+            raise ValueError(f"backend: expected 'local' or 'ray', got {self.backend!r}")
+        if self.backend == "ray":
+            from .backends import ray_available
+            if not ray_available():
+                raise ValueError("backend: 'ray' needs the ray package: pip install '.[ray]' (or pip install ray)")
+        elif self.ray_address:
+            raise ValueError("ray_address: only used with backend='ray'")
+
+    @property
+    def unit_progress(self) -> bool:
+        """Per-unit progress bars (only when every unit runs in this process)."""
+        return bool(self.progress and self.workers == 1 and self.backend == "local")
 
     # ------------------------------------------------------------------ derived
     @property
@@ -131,7 +149,7 @@ class ExperimentConfig:
         from .train.transfer import Stage2Config
         return Stage2Config(finetune_steps=self.finetune_steps, prior_steps=self.prior_steps,
                             joint_steps=self.joint_steps, batch_size=self.batch_size, seed=seed, device=self.device,
-                            progress=self.progress and self.workers == 1, arm_kinds=tuple(self.arm_kinds),
+                            progress=self.unit_progress, arm_kinds=tuple(self.arm_kinds),
                             joint_kind=self.kind, joint="joint" in self.methods,
                             coordination=any(m not in ("joint", "independent", "ecompose") for m in self.methods),
                             calibrate=any(m in ("full_alg1", "full_alg2") for m in self.methods),
@@ -199,7 +217,7 @@ def stage2_dir(cfg: ExperimentConfig, seed: int, n: int) -> Path:
 
 
 def eval_path(cfg: ExperimentConfig, seed: int, n: int, method: str, task: str) -> Path:
-    return Path(cfg.out) / "eval" / f"seed{seed}_n{n}" / f"{method}__{task}.json"
+    return Path(cfg.out) / eval_key(seed, n, method, task)
 
 
 def run_stage1(cfg: ExperimentConfig, seed: int, kind: str, demo_files: Sequence[str]) -> Dict:
@@ -219,7 +237,7 @@ def run_stage1(cfg: ExperimentConfig, seed: int, kind: str, demo_files: Sequence
         return {"seed": seed, "kind": kind, "cached": False, "seconds": time.perf_counter() - t0, "rows": 0}
     samples = load_samples(demo_files)
     train = TrainConfig(steps=cfg.pretrain_steps, batch_size=cfg.batch_size, seed=seed, device=cfg.device,
-                        progress=cfg.progress and cfg.workers == 1, desc=f"pretrain {kind} seed {seed}",
+                        progress=cfg.unit_progress, desc=f"pretrain {kind} seed {seed}",
                         warmup=min(200, cfg.pretrain_steps // 10))
     tp = pretrain_unimanual(samples, _layout(samples), kind, {**cfg.policy_fields(), "init_seed": seed}, train, path)
     return {"seed": seed, "kind": kind, "cached": False, "seconds": time.perf_counter() - t0,
@@ -240,22 +258,48 @@ def run_stage2_cell(cfg: ExperimentConfig, seed: int, n: int, demo_files: Sequen
     return {"seed": seed, "demos": n, "cached": False, "seconds_total": time.perf_counter() - t0, **summary}
 
 
+def eval_key(seed: int, n: int, method: str, task: str) -> str:
+    """Store key of one evaluated cell (relative to ``cfg.out``)."""
+    return f"eval/seed{seed}_n{n}/{method}__{task}.json"
+
+
+#: Test hook: "<unit key>@<marker file>" makes the first attempt of that unit's worker exit
+#: abruptly mid-evaluation (the marker, created exclusively, makes the retry run normally).
+FAULT_ENV = "ENERGYACTION_FAULT_KILL_UNIT"
+
+
+def _fault_injected(key: str) -> bool:
+    target, _, marker = os.environ.get(FAULT_ENV, "").partition("@")
+    if target != key or not marker:
+        return False
+    try:
+        os.close(os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+    except FileExistsError:
+        return False
+    return True
+
+
 def run_eval_cell(cfg: ExperimentConfig, seed: int, n: int, method: str, task: str) -> Dict:
+    from .backends import LocalStore
     from .eval.methods import build_actor
     from .eval.models import ModelSet
     from .eval.rollout import evaluate_actor, record_from_episodes
-    path = eval_path(cfg, seed, n, method, task)
-    if path.exists():
-        return json.loads(path.read_text())
+    store, key = LocalStore(cfg.out), eval_key(seed, n, method, task)
+    if store.exists(key):
+        return json.loads(store.read_bytes(key))
     from .envs import make_env
     t0 = time.perf_counter()
     models = ModelSet.load(stage2_dir(cfg, seed, n), kinds=method_kinds(method, cfg.kind))
     actor = build_actor(method, models, cfg.method_options())
-    episodes = evaluate_actor(lambda: make_env(task, max_keyposes=cfg.max_keyposes), actor, cfg.eval_seeds(task),
-                              progress=cfg.progress and cfg.workers == 1, desc=f"{method} {task} n={n} s={seed}")
+    make = lambda: make_env(task, max_keyposes=cfg.max_keyposes)  # noqa: E731
+    seeds = cfg.eval_seeds(task)
+    if _fault_injected(key):   # die half-way through the cell, as a killed worker would
+        evaluate_actor(make, actor, seeds[:max(1, len(seeds) // 2)])
+        os._exit(3)
+    episodes = evaluate_actor(make, actor, seeds, progress=cfg.unit_progress, desc=f"{method} {task} n={n} s={seed}")
     rec = record_from_episodes(method, task, n, seed, episodes)
     rec["seconds"] = time.perf_counter() - t0
-    atomic_write(path, json.dumps(rec))
+    store.write_bytes(key, json.dumps(rec).encode())
     return rec
 
 
@@ -283,55 +327,193 @@ def _init_worker(setup: Sequence[str]):
     run_setup(setup)
 
 
-def _map(cfg: ExperimentConfig, fn: Callable, jobs: Sequence[tuple]) -> List:
-    """Run ``fn(*job)`` for every job, in ``cfg.workers`` processes when > 1."""
-    if cfg.workers <= 1 or len(jobs) <= 1:
-        return [fn(*j) for j in jobs]
-    import multiprocessing as mp
-    with ProcessPoolExecutor(max_workers=min(cfg.workers, len(jobs)), mp_context=mp.get_context("spawn"),
-                             initializer=_init_worker, initargs=(list(cfg.setup),)) as pool:
-        futures = [pool.submit(fn, *j) for j in jobs]
-        return [f.result() for f in futures]
+# ---------------------------------------------------------------------- work graph
+#: Cost model of the dry run and the progress bar's ETA: seconds of one core on the 2-core
+#: development machine (docs/results phase timings): a training step at the reference size
+#: (batch 256, hidden 192, depth 3; scaled by batch x hidden^2 x depth), one evaluation episode
+#: (composed adaptive methods x 1.15), one demonstration episode, and fixed per-unit overheads
+#: (process start, imports, model loading).
+COST_MODEL = {"train_step_s": 0.04, "eval_episode_s": 1.25, "adaptive_factor": 1.15, "collect_episode_s": 1.0,
+              "unit_overhead_s": 3.0, "calibration_s": 2.0}
+
+
+def _train_scale(cfg: ExperimentConfig) -> float:
+    return (cfg.batch_size / 256) * (cfg.hidden / 192) ** 2 * (cfg.depth / 3)
+
+
+def _stage2_steps(cfg: ExperimentConfig) -> int:
+    s2 = cfg.stage2(0)
+    return (2 * len(cfg.arm_kinds) * cfg.finetune_steps + cfg.prior_steps + (cfg.joint_steps if s2.joint else 0)
+            + (cfg.coord_steps if s2.coordination else 0))
+
+
+def unit_cost_s(cfg: ExperimentConfig, phase: str, count: int = 0, method: str = "") -> float:
+    """Estimated seconds of one unit (:data:`COST_MODEL`): ``collect`` of ``count`` episodes,
+    ``stage1``, ``stage2``, ``eval`` of ``method`` over ``cfg.episodes`` episodes."""
+    c = COST_MODEL
+    if phase == "collect":
+        return c["unit_overhead_s"] + c["collect_episode_s"] * count
+    if phase == "stage1":
+        steps = cfg.pretrain_steps if cfg.unimanual() else 0
+        return c["unit_overhead_s"] + c["train_step_s"] * _train_scale(cfg) * steps
+    if phase == "stage2":
+        calib = c["calibration_s"] if cfg.stage2(0).calibrate else 0.0
+        return c["unit_overhead_s"] + c["train_step_s"] * _train_scale(cfg) * _stage2_steps(cfg) + calib
+    if phase == "eval":
+        factor = c["adaptive_factor"] if method in ("full_alg1", "full_alg2") else 1.0
+        return c["unit_overhead_s"] + c["eval_episode_s"] * factor * cfg.episodes
+    raise ValueError(f"phase: expected collect|stage1|stage2|eval, got {phase!r}")
+
+
+def _unit_collect(task, count, cache, seed, progress, inputs):
+    return collect_task(task, count, cache, seed, progress)
+
+
+def _unit_stage1(cfg, seed, kind, tasks, inputs):
+    return run_stage1(cfg, seed, kind, [inputs[f"collect/{t}"]["path"] for t in tasks])
+
+
+def _unit_stage2(cfg, seed, n, tasks, inputs):
+    return run_stage2_cell(cfg, seed, n, [inputs[f"collect/{t}"]["path"] for t in tasks])
+
+
+def _unit_eval(cfg, seed, n, method, task, inputs):
+    return run_eval_cell(cfg, seed, n, method, task)
+
+
+def build_graph(cfg: ExperimentConfig):
+    """The study as a :class:`~energyaction.backends.Graph`: collection per task, stage 1 per
+    (seed, kind), stage 2 per (seed, N), evaluation per (seed, N, method, task) cell, in the
+    serial order (phase by phase), each with its resources and estimated cost."""
+    from .backends import Graph, Resources, Unit
+    g = Graph()
+    uni, gpu = cfg.unimanual(), (0.0 if cfg.device == "cpu" else 1.0)
+    small, train = Resources(cpus=1, memory_mb=1024), Resources(cpus=1, memory_mb=2048, gpus=gpu)
+    for t, count in [(t, cfg.pretrain_demos) for t in uni] + [(t, max(cfg.demos)) for t in cfg.bimanual_tasks]:
+        if f"collect/{t}" not in g.units:
+            g.add(Unit(f"collect/{t}", "collect", _unit_collect, (t, count, cfg.cache, cfg.collect_seed,
+                                                                  cfg.unit_progress),
+                       resources=small, cost_s=unit_cost_s(cfg, "collect", count)))
+    for s in cfg.seeds:
+        for k in cfg.arm_kinds:
+            g.add(Unit(f"stage1/seed{s}/{k}", "stage1", _unit_stage1, (cfg, s, k, list(uni)),
+                       deps=tuple(f"collect/{t}" for t in uni), resources=train, cost_s=unit_cost_s(cfg, "stage1")))
+    for s in cfg.seeds:
+        for n in cfg.demos:
+            deps = tuple(f"stage1/seed{s}/{k}" for k in cfg.arm_kinds) + tuple(
+                dict.fromkeys(f"collect/{t}" for t in cfg.bimanual_tasks))
+            g.add(Unit(f"stage2/seed{s}_n{n}", "stage2", _unit_stage2, (cfg, s, n, list(cfg.bimanual_tasks)),
+                       deps=deps, resources=train, cost_s=unit_cost_s(cfg, "stage2")))
+    for s in cfg.seeds:
+        for n in cfg.demos:
+            for m in cfg.methods:
+                for t in cfg.bimanual_tasks:
+                    g.add(Unit(eval_key(s, n, m, t), "eval", _unit_eval, (cfg, s, n, m, t),
+                               deps=(f"stage2/seed{s}_n{n}",), resources=small, cost_s=unit_cost_s(cfg, "eval", method=m)))
+    return g.validate()
+
+
+def _cached_units(cfg: ExperimentConfig, graph) -> Dict[str, object]:
+    """Results of the units whose artefacts already exist (read in this process, cheaply)."""
+    from .backends import LocalStore
+    from .train.stages import checkpoint_done
+    store, done = LocalStore(cfg.out), {}
+    for u in graph:
+        if u.phase == "collect":
+            hit = find_demos(cfg.cache, u.args[0], cfg.collect_seed, u.args[1])
+            if hit is not None:
+                done[u.key] = {"task": u.args[0], "path": str(hit), "cached": True}
+        elif u.phase == "stage1":
+            if checkpoint_done(stage1_path(cfg, u.args[1], u.args[2]), cfg.pretrain_steps):
+                done[u.key] = {"seed": u.args[1], "kind": u.args[2], "cached": True}
+        elif u.phase == "stage2":
+            if (stage2_dir(cfg, u.args[1], u.args[2]) / "stage2.json").exists():
+                done[u.key] = run_stage2_cell(cfg, u.args[1], u.args[2], [])
+        elif store.exists(u.key):
+            done[u.key] = json.loads(store.read_bytes(u.key))
+    return done
+
+
+def plan(cfg: ExperimentConfig, slots: Optional[int] = None) -> Dict:
+    """What a run would do: the units whose artefacts are missing, each with its estimated cost,
+    the total work W, the critical path L, and the wall-time estimate max(W/P, L) (upper bound
+    W/P + L) on P = ``slots`` (default ``cfg.workers``) one-core slots."""
+    from .backends import wall_time_estimate
+    graph = build_graph(cfg)
+    done = _cached_units(cfg, graph)
+    todo = [u for u in graph if u.key not in done]
+    work, crit = graph.total_cost_s(done), graph.critical_path_s(done)
+    p = int(slots or cfg.workers)
+    est, upper = wall_time_estimate(work, crit, p)
+    return {"units": [{"key": u.key, "phase": u.phase, "cost_s": u.cost_s} for u in todo], "cached": len(done),
+            "total": len(graph), "work_s": work, "critical_path_s": crit, "slots": p, "estimate_s": est,
+            "upper_bound_s": upper}
+
+
+def format_plan(p: Mapping) -> str:
+    lines = [f"{'unit':<60} {'phase':<7} {'est. s':>8}"]
+    lines += [f"{u['key']:<60} {u['phase']:<7} {u['cost_s']:>8.0f}" for u in p["units"]]
+    by = {}
+    for u in p["units"]:
+        by[u["phase"]] = by.get(u["phase"], 0) + 1
+    lines.append(f"{len(p['units'])} of {p['total']} units to run ({p['cached']} cached): "
+                 + ", ".join(f"{k} {v}" for k, v in by.items()))
+    lines.append(f"work W = {p['work_s'] / 60:.1f} core-min, critical path L = {p['critical_path_s'] / 60:.1f} min; "
+                 f"on P = {p['slots']} slots: about {p['estimate_s'] / 60:.1f} min (max(W/P, L); "
+                 f"at most W/P + L = {p['upper_bound_s'] / 60:.1f} min)")
+    return "\n".join(lines)
+
+
+def _init_worker(setup: Sequence[str]):
+    import torch
+    from .eval import models
+    torch.set_num_threads(1)
+    models.COMPOSE_PARALLEL = False   # one core per worker: no helper thread in composed fields
+    run_setup(setup)
 
 
 def run_experiment(cfg: ExperimentConfig, log: Callable[[str], None] = print, title: str = "EnergyAction study") -> Dict:
-    """Run (or resume) the whole study and write the report into ``cfg.out``."""
+    """Run (or resume) the whole study and write the report into ``cfg.out``.
+
+    The units (:func:`build_graph`) run on ``cfg.backend``; each starts once its inputs exist.
+    ``timings_s`` holds the wall time between the completion of consecutive phases (phases
+    overlap under dependency scheduling) and the total."""
+    from .backends import LocalStore, Progress, execute
     from .eval.report import write_report
-    timings: Dict[str, float] = {}
     t_all = time.perf_counter()
-    uni = cfg.unimanual()   # may be empty: no pre-training (the arms are trained on the bimanual demos only)
+    graph = build_graph(cfg)
+    LocalStore(cfg.out).sweep_temporaries()
+    done = _cached_units(cfg, graph)
+    todo = [k for k in graph.units if k not in done]
+    prev = {"t": 0.0}
 
-    t0 = time.perf_counter()
-    jobs = [(t, cfg.pretrain_demos, cfg.cache, cfg.collect_seed, cfg.progress and cfg.workers == 1) for t in uni]
-    jobs += [(t, max(cfg.demos), cfg.cache, cfg.collect_seed, cfg.progress and cfg.workers == 1)
-             for t in cfg.bimanual_tasks]
-    collected = _map(cfg, collect_task, jobs)
-    timings["collect"] = time.perf_counter() - t0
-    files = {c["task"]: c["path"] for c in collected}
-    log(f"[collect] {len(collected)} demo files ({sum(not c['cached'] for c in collected)} new) "
-        f"in {timings['collect']:.1f}s")
+    def summary(fmt):
+        def line(results, t_end):
+            dt, prev["t"] = max(0.0, t_end - prev["t"]), max(prev["t"], t_end)
+            timings[fmt[0]] = dt
+            return fmt[1](results, dt)
+        return line
 
-    t0 = time.perf_counter()
-    s1 = _map(cfg, run_stage1, [(cfg, s, k, [files[t] for t in uni]) for s in cfg.seeds for k in cfg.arm_kinds])
-    timings["stage1"] = time.perf_counter() - t0
-    log(f"[stage 1] {len(s1)} unimanual policies in {timings['stage1']:.1f}s")
-
-    t0 = time.perf_counter()
-    bi_files = [files[t] for t in cfg.bimanual_tasks]
-    s2 = _map(cfg, run_stage2_cell, [(cfg, s, n, bi_files) for s in cfg.seeds for n in cfg.demos])
-    timings["stage2"] = time.perf_counter() - t0
-    log(f"[stage 2] {len(s2)} transfer sets in {timings['stage2']:.1f}s")
-
-    t0 = time.perf_counter()
-    cells = [(cfg, s, n, m, t) for s in cfg.seeds for n in cfg.demos for m in cfg.methods for t in cfg.bimanual_tasks]
-    records = _map(cfg, run_eval_cell, cells)
-    timings["eval"] = time.perf_counter() - t0
-    log(f"[eval] {len(records)} cells x {cfg.episodes} episodes in {timings['eval']:.1f}s")
+    timings: Dict[str, float] = {}
+    lines = {
+        "collect": ("collect", lambda r, dt: f"[collect] {len(r)} demo files ({sum(not c['cached'] for c in r)} new) "
+                                             f"in {dt:.1f}s"),
+        "stage1": ("stage1", lambda r, dt: f"[stage 1] {len(r)} unimanual policies in {dt:.1f}s"),
+        "stage2": ("stage2", lambda r, dt: f"[stage 2] {len(r)} transfer sets in {dt:.1f}s"),
+        "eval": ("eval", lambda r, dt: f"[eval] {len(r)} cells x {cfg.episodes} episodes in {dt:.1f}s")}
+    progress = Progress(graph, todo, cfg.progress, log, {k: summary(v) for k, v in lines.items()}, done)
+    backend = "ray" if cfg.backend == "ray" else ("serial" if cfg.workers <= 1 or len(todo) <= 1 else "process")
+    try:
+        results = execute(graph, backend, cfg.workers, done=done, on_done=progress.done, initializer=_init_worker,
+                          initargs=(list(cfg.setup),), ray_address=cfg.ray_address)
+    finally:
+        progress.close()
     timings["total"] = time.perf_counter() - t_all
-    meta = {"config": asdict(cfg), "timings_s": timings, "collect": collected, "stage1": s1,
-            "stage2": [{k: v for k, v in s.items() if k != "config"} for s in s2]}
-    summary = write_report(records, cfg.out, meta=meta, title=title)
-    return summary
+    by_phase = {ph: [results[u.key] for u in graph if u.phase == ph] for ph in ("collect", "stage1", "stage2", "eval")}
+    meta = {"config": asdict(cfg), "timings_s": timings, "collect": by_phase["collect"], "stage1": by_phase["stage1"],
+            "stage2": [{k: v for k, v in s.items() if k != "config"} for s in by_phase["stage2"]],
+            "backend": backend}
+    return write_report(by_phase["eval"], cfg.out, meta=meta, title=title)
 
 
 # ---------------------------------------------------------------------- command line
@@ -357,7 +539,14 @@ def add_arguments(p: argparse.ArgumentParser, defaults: Optional[ExperimentConfi
     p.add_argument("--methods", type=_str_list, default=d["methods"],
                    help=f"comma-separated: {','.join(ALL_METHODS)}, or full[L+R] (kind swap, e.g. full[ddpm+flow])")
     p.add_argument("--kind", default=d["kind"], choices=["flow", "ddpm", "ddim"], help="arm/joint policy kind")
-    p.add_argument("--workers", type=int, default=d["workers"], help="worker processes")
+    p.add_argument("--workers", type=int, default=d["workers"],
+                   help="worker processes (backend ray without --ray-address: CPUs of the local cluster)")
+    p.add_argument("--backend", choices=["local", "ray"], default=d["backend"],
+                   help="local: this process / a process pool; ray: Ray tasks (pip install '.[ray]')")
+    p.add_argument("--ray-address", default=d["ray_address"],
+                   help="existing Ray cluster (e.g. 10.0.0.1:6379 or auto); default: a local loopback cluster")
+    p.add_argument("--dry-run", action="store_true",
+                   help="list the units that would run with their estimated cost, run nothing")
     p.add_argument("--out", default=d["out"], help="output folder (resumable)")
     p.add_argument("--cache", default=d["cache"], help="demonstration cache folder")
     for name in ("pretrain_demos", "pretrain_steps", "finetune_steps", "prior_steps", "joint_steps", "coord_steps",
@@ -383,7 +572,7 @@ def config_from_args(args: argparse.Namespace, base: Optional[ExperimentConfig] 
               demos=args.demos, seeds=list(range(args.seeds)), episodes=args.episodes, methods=args.methods,
               kind=args.kind, workers=args.workers, device=args.device, progress=not args.no_progress,
               max_keyposes=args.max_keyposes, setup=args.setup, steps=args.steps, gamma_max=args.gamma_max,
-              k_max=args.k_max, eval_seed=args.eval_seed)
+              k_max=args.k_max, eval_seed=args.eval_seed, backend=args.backend, ray_address=args.ray_address)
     for name in ("pretrain_demos", "pretrain_steps", "finetune_steps", "prior_steps", "joint_steps", "coord_steps",
                  "batch_size", "hidden", "depth", "collect_seed"):
         kw[name] = getattr(args, name)
@@ -392,6 +581,9 @@ def config_from_args(args: argparse.Namespace, base: Optional[ExperimentConfig] 
 
 def run(args: argparse.Namespace) -> int:
     cfg = config_from_args(args)
+    if getattr(args, "dry_run", False):
+        print(format_plan(plan(cfg)))
+        return 0
     summary = run_experiment(cfg)
     print(summary["markdown"])
     print(f"wrote {cfg.out}/results.json, table.md, table.csv, success_vs_demos.png, denoising_steps.png")
