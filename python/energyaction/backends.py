@@ -15,8 +15,9 @@ default :class:`LocalStore`, a local or shared directory). Units are idempotent:
 artefact exists returns it, so a retried task (Ray's ``max_retries`` after a killed worker or a lost
 node), a rerun, or a second driver on the same storage only does what is missing.
 
-Local Ray clusters started here bind to 127.0.0.1 and start no dashboard; Ray's ports are
-unauthenticated, so a real cluster belongs on a private network.
+Local Ray clusters started here (:func:`start_local_ray`) use the node address 127.0.0.1, start
+no dashboard and require Ray's authentication token; Ray's ports are otherwise unauthenticated, so
+a real cluster belongs on a private network.
 """
 from __future__ import annotations
 
@@ -326,18 +327,27 @@ def ray_available() -> bool:
     return importlib.util.find_spec("ray") is not None
 
 
-def start_local_ray(num_cpus: int, **kwargs):
-    """``ray.init`` of a local single-node cluster bound to 127.0.0.1, without a dashboard."""
+def start_local_ray(num_cpus: int, memory_mb: int = 2048 * 2, **kwargs):
+    """``ray.init`` of a new single-node cluster on this machine (``address="local"``: never an
+    existing cluster found by chance) with ``num_cpus`` CPUs, no dashboard, the node address
+    127.0.0.1 and token authentication (``RAY_AUTH_MODE=token`` unless the caller set it; Ray
+    >= 2.52). Ray >= 2.5x still opens some of its gRPC ports on every interface and reports the
+    machine's address as the node address, so the token is what keeps other hosts out.
+    ``memory_mb``: the cluster's schedulable memory (enough for ``num_cpus`` of the largest units,
+    so that no unit waits forever on a busy machine); the object store gets 256 MiB (units pass
+    small dicts; artefacts go through the store)."""
     import ray
-    return ray.init(num_cpus=int(num_cpus), include_dashboard=False, _node_ip_address="127.0.0.1",
-                    configure_logging=False, log_to_driver=False, **kwargs)
+    os.environ.setdefault("RAY_AUTH_MODE", "token")
+    return ray.init(address="local", num_cpus=int(num_cpus), include_dashboard=False, _node_ip_address="127.0.0.1",
+                    _memory=int(memory_mb) * 2 ** 20, object_store_memory=256 * 2 ** 20, configure_logging=False,
+                    log_to_driver=False, **kwargs)
 
 
 def _execute_ray(graph, todo, results, workers, notify, initializer, initargs, address, max_retries):
     if not ray_available():
         raise ValueError("backend: 'ray' needs the ray package: pip install '.[ray]' (or pip install ray)")
     import ray
-    started = False
+    started, auth_mode = False, os.environ.get("RAY_AUTH_MODE")
     if not ray.is_initialized():
         if address:
             try:
@@ -345,7 +355,7 @@ def _execute_ray(graph, todo, results, workers, notify, initializer, initargs, a
             except ConnectionError as e:
                 raise ValueError(f"ray_address: cannot connect to a Ray cluster at {address!r} ({e})") from None
         else:
-            start_local_ray(workers)
+            start_local_ray(workers, memory_mb=workers * max(u.resources.memory_mb for u in graph))
         started = True
     try:
         has_gpu = ray.cluster_resources().get("GPU", 0) > 0
@@ -374,4 +384,6 @@ def _execute_ray(graph, todo, results, workers, notify, initializer, initargs, a
     finally:
         if started:
             ray.shutdown()
+        if auth_mode is None:
+            os.environ.pop("RAY_AUTH_MODE", None)
     return results

@@ -61,12 +61,12 @@ def test_serial_and_process_executors_agree():
     serial = B.execute(g, "serial", on_done=lambda k, r: seen.append(k))
     assert serial == {"a": 3, "b": 10, "c": 13, "d": 103} and seen == ["a", "b", "c", "d"]
     pool_seen = []
-    assert B.execute(g, "process", workers=2, on_done=lambda k, r: pool_seen.append(k)) == serial
-    assert sorted(pool_seen) == ["a", "b", "c", "d"] and pool_seen.index("c") > pool_seen.index("b")
+    g.add(B.Unit("pid", "p3", _pid))
+    pool = B.execute(g, "process", workers=2, on_done=lambda k, r: pool_seen.append(k))
+    assert pool.pop("pid") != os.getpid() and pool == serial
+    assert sorted(pool_seen) == ["a", "b", "c", "d", "pid"] and pool_seen.index("c") > pool_seen.index("b")
     # Known results are inputs, not work: only the rest runs.
-    assert B.execute(g, "serial", done={"a": 0, "b": 0}) == {"a": 0, "b": 0, "c": 0, "d": 100}
-    pids = B.execute(B.Graph([B.Unit("p", "p", _pid), B.Unit("q", "p", _pid)]), "process", workers=2)
-    assert os.getpid() not in pids.values()
+    assert B.execute(g, "serial", done={"a": 0, "b": 0, "pid": 0}) == {"a": 0, "b": 0, "c": 0, "d": 100, "pid": 0}
     with pytest.raises(ValueError, match="backend"):
         B.execute(g, "mpi")
     with pytest.raises(ValueError, match="workers"):
@@ -114,12 +114,12 @@ def test_progress_prints_one_summary_per_phase(capsys):
 
 # ---------------------------------------------------------------------- the experiment on the graph
 def _cfg(tmp_path, out, workers=1, backend="local", cache="cache", **kw):
-    return E.ExperimentConfig(out=str(tmp_path / out), cache=str(tmp_path / cache),
-                              bimanual_tasks=["synthetic_bimanual_pick"], unimanual_tasks=["synthetic_pick"],
-                              demos=[2, 4], seeds=[0], episodes=3, methods=["independent", "full_alg1"],
-                              pretrain_demos=6, pretrain_steps=40, finetune_steps=20, prior_steps=20, joint_steps=20,
-                              coord_steps=20, batch_size=32, hidden=32, depth=1, workers=workers, progress=False,
-                              setup=SETUP, backend=backend, **kw)
+    base = dict(out=str(tmp_path / out), cache=str(tmp_path / cache), bimanual_tasks=["synthetic_bimanual_pick"],
+                unimanual_tasks=["synthetic_pick"], demos=[2, 4], seeds=[0], episodes=3,
+                methods=["independent", "full_alg1"], pretrain_demos=6, pretrain_steps=40, finetune_steps=20,
+                prior_steps=20, joint_steps=20, coord_steps=20, batch_size=32, hidden=32, depth=1, workers=workers,
+                progress=False, setup=SETUP, backend=backend)
+    return E.ExperimentConfig(**{**base, **kw})
 
 
 @pytest.fixture
