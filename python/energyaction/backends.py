@@ -231,7 +231,9 @@ class Progress:
         if fmt is not None:
             text = fmt(self.results_by_phase[phase], self.phase_end[phase])
             if self.bar is not None:
-                self.bar.write(text)
+                from tqdm import tqdm
+                with tqdm.external_write_mode():   # the line above the bar, not through it
+                    self.log(text)
             else:
                 self.log(text)
 

@@ -103,8 +103,8 @@ def test_progress_prints_one_summary_per_phase(capsys):
         if k == "b":
             assert "units 1/3 done, 2 left" in str(prog.bar)
     prog.close()
-    err = capsys.readouterr()
-    assert "p1 [3, 10]" in err.out + err.err and "p2 2" in err.out + err.err and not lines
+    assert lines == ["p1 [3, 10]", "p2 2"]
+    assert "units 3/3 done, 0 left" in capsys.readouterr().err     # the bar (stderr)
     quiet = []
     prog = B.Progress(g, ["c", "d"], enabled=False, log=quiet.append, summaries=fmt, done={"a": 3, "b": 10})
     assert quiet == ["p1 [3, 10]"]
