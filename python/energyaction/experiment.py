@@ -34,8 +34,6 @@ from typing import Callable, Dict, Iterable, List, Mapping, Optional, Sequence, 
 
 import numpy as np
 
-from .eval.report import atomic_write
-
 #: Every method the evaluation knows (see energyaction.eval.methods).
 ALL_METHODS = ("joint", "independent", "ecompose", "ecompose_temporal", "ecompose_spatial", "full", "full_alg1",
                "full_alg2")
@@ -462,14 +460,6 @@ def format_plan(p: Mapping) -> str:
                  f"on P = {p['slots']} slots: about {p['estimate_s'] / 60:.1f} min (max(W/P, L); "
                  f"at most W/P + L = {p['upper_bound_s'] / 60:.1f} min)")
     return "\n".join(lines)
-
-
-def _init_worker(setup: Sequence[str]):
-    import torch
-    from .eval import models
-    torch.set_num_threads(1)
-    models.COMPOSE_PARALLEL = False   # one core per worker: no helper thread in composed fields
-    run_setup(setup)
 
 
 def run_experiment(cfg: ExperimentConfig, log: Callable[[str], None] = print, title: str = "EnergyAction study") -> Dict:
