@@ -177,6 +177,24 @@ class LocalStore:
         return removed
 
 
+def load_store(spec: Optional[str], root) -> "Store":
+    """The store of ``root``: :class:`LocalStore` when ``spec`` is empty, else ``spec`` =
+    "module:callable" imported and called with ``root`` (a plug-in, e.g. an object store)."""
+    if not spec:
+        return LocalStore(root)
+    import importlib
+    module, _, name = str(spec).partition(":")
+    try:
+        factory = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError, ValueError) as e:
+        raise ValueError(f"store: cannot load {spec!r}, expected 'module:callable' ({e})") from None
+    store = factory(root)
+    missing = [m for m in ("exists", "read_bytes", "write_bytes", "local_path") if not callable(getattr(store, m, None))]
+    if missing:
+        raise ValueError(f"store: {spec!r} returned a {type(store).__name__} without {', '.join(missing)}")
+    return store
+
+
 # ---------------------------------------------------------------------- execution
 def _call(fn: Callable, args: tuple, dep_keys: Sequence[str], dep_values: Sequence[Any]):
     return fn(*args, inputs=dict(zip(dep_keys, dep_values)))

@@ -81,6 +81,10 @@ class ExperimentConfig:
     #: "local" (serial for workers == 1, else a process pool) or "ray" (energyaction.backends).
     backend: str = "local"
     ray_address: Optional[str] = None    # existing Ray cluster ("host:port" / "auto"); None: local loopback one
+    #: Where cell records live and what counts as done: None (a directory, backends.LocalStore on
+    #: ``out``) or "module:callable" called with ``out`` (backends.load_store). Model files are
+    #: files under ``out`` either way (a directory every worker sees).
+    store: Optional[str] = None
     device: str = "auto"
     progress: bool = True
     max_keyposes: Optional[int] = None
@@ -118,6 +122,7 @@ class ExperimentConfig:
                 raise ValueError("backend: 'ray' needs the ray package: pip install '.[ray]' (or pip install ray)")
         elif self.ray_address:
             raise ValueError("ray_address: only used with backend='ray'")
+        artefact_store(self)   # fails early on a bad plug-in
 
     @property
     def unit_progress(self) -> bool:
@@ -256,6 +261,12 @@ def run_stage2_cell(cfg: ExperimentConfig, seed: int, n: int, demo_files: Sequen
     return {"seed": seed, "demos": n, "cached": False, "seconds_total": time.perf_counter() - t0, **summary}
 
 
+def artefact_store(cfg: ExperimentConfig):
+    """The :class:`~energyaction.backends.Store` of ``cfg.out`` (``cfg.store``)."""
+    from .backends import load_store
+    return load_store(cfg.store, cfg.out)
+
+
 def eval_key(seed: int, n: int, method: str, task: str) -> str:
     """Store key of one evaluated cell (relative to ``cfg.out``)."""
     return f"eval/seed{seed}_n{n}/{method}__{task}.json"
@@ -278,11 +289,10 @@ def _fault_injected(key: str) -> bool:
 
 
 def run_eval_cell(cfg: ExperimentConfig, seed: int, n: int, method: str, task: str) -> Dict:
-    from .backends import LocalStore
     from .eval.methods import build_actor
     from .eval.models import ModelSet
     from .eval.rollout import evaluate_actor, record_from_episodes
-    store, key = LocalStore(cfg.out), eval_key(seed, n, method, task)
+    store, key = artefact_store(cfg), eval_key(seed, n, method, task)
     if store.exists(key):
         return json.loads(store.read_bytes(key))
     from .envs import make_env
@@ -413,9 +423,8 @@ def build_graph(cfg: ExperimentConfig):
 
 def _cached_units(cfg: ExperimentConfig, graph) -> Dict[str, object]:
     """Results of the units whose artefacts already exist (read in this process, cheaply)."""
-    from .backends import LocalStore
     from .train.stages import checkpoint_done
-    store, done = LocalStore(cfg.out), {}
+    store, done = artefact_store(cfg), {}
     for u in graph:
         if u.phase == "collect":
             hit = find_demos(cfg.cache, u.args[0], cfg.collect_seed, u.args[1])
@@ -472,7 +481,7 @@ def run_experiment(cfg: ExperimentConfig, log: Callable[[str], None] = print, ti
     from .eval.report import write_report
     t_all = time.perf_counter()
     graph = build_graph(cfg)
-    LocalStore(cfg.out).sweep_temporaries()
+    LocalStore(cfg.out).sweep_temporaries()   # model files are under cfg.out whatever the store
     done = _cached_units(cfg, graph)
     todo = [k for k in graph.units if k not in done]
     prev = {"t": 0.0}

@@ -31,6 +31,26 @@ def _raise(inputs):
     raise ValueError("unit: bad input")
 
 
+class MemoryStore:
+    """A store plug-in for the tests: records in a dict shared by every instance."""
+    data = {}
+
+    def __init__(self, root):
+        self.root = Path(root)
+
+    def exists(self, key):
+        return key in self.data
+
+    def read_bytes(self, key):
+        return self.data[key]
+
+    def write_bytes(self, key, data):
+        self.data[key] = bytes(data)
+
+    def local_path(self, key):
+        return self.root / key
+
+
 def _chain_graph():
     g = B.Graph()
     g.add(B.Unit("a", "p1", _add, (1, 2), cost_s=1.0))
@@ -155,6 +175,15 @@ def test_graph_of_a_study_and_dry_run(tmp_path, synthetic, capsys):
     assert "eval/seed1_n4/full_alg1__synthetic_bimanual_pick.json" in out
     assert "15 of 16 units to run (1 cached)" in out and "on P = 2 slots" in out
     assert not (tmp_path / "out" / "stage1").exists()     # a dry run runs nothing
+    # A store plug-in decides what counts as done.
+    MemoryStore.data = {E.eval_key(s, n, m, "synthetic_bimanual_pick"): b'{"episodes": 3}' for s in (0, 1)
+                        for n in (2, 4) for m in ("independent", "full_alg1")}
+    plugged = E.plan(_cfg(tmp_path, "out", seeds=[0, 1], store="test_backends:MemoryStore"))
+    assert {u["phase"] for u in plugged["units"]} == {"collect", "stage1", "stage2"} and plugged["cached"] == 8
+    with pytest.raises(ValueError, match="store"):
+        _cfg(tmp_path, "x", store="test_backends:nothing")
+    with pytest.raises(ValueError, match="without exists"):
+        _cfg(tmp_path, "x", store="pathlib:PurePosixPath")
     with pytest.raises(ValueError, match="backend"):
         _cfg(tmp_path, "x", backend="slurm")
     with pytest.raises(ValueError, match="ray_address"):
