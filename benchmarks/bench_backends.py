@@ -90,8 +90,9 @@ def main(argv=None) -> int:
             excl = statistics.median(60 * n / (w - i) for n, w, i, _ in rs)
             ratio = med[(backend, workers)] / med[("process", workers)]
             print(f"| {backend} | {workers} | {med[(backend, workers)]:.1f} | {excl:.1f} | {ratio:.2f} |")
-        print(f"\nmedian of {args.repeats} repeats; load average 1 min from {min(r[3] for v in rows.values() for r in v):.1f}"
-              f" to {max(r[3] for v in rows.values() for r in v):.1f} on {os.cpu_count()} cores")
+        loads = [r[3] for v in rows.values() for r in v]
+        print(f"\nmedian of {args.repeats} repeats; load average (1 min) {min(loads):.1f} to {max(loads):.1f} "
+              f"on {os.cpu_count()} cores")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return 0

@@ -189,7 +189,8 @@ def load_store(spec: Optional[str], root) -> "Store":
     except (ImportError, AttributeError, ValueError) as e:
         raise ValueError(f"store: cannot load {spec!r}, expected 'module:callable' ({e})") from None
     store = factory(root)
-    missing = [m for m in ("exists", "read_bytes", "write_bytes", "local_path") if not callable(getattr(store, m, None))]
+    missing = [m for m in ("exists", "read_bytes", "write_bytes", "local_path")
+               if not callable(getattr(store, m, None))]
     if missing:
         raise ValueError(f"store: {spec!r} returned a {type(store).__name__} without {', '.join(missing)}")
     return store
@@ -241,7 +242,8 @@ class Progress:
 
     def _postfix(self):
         if self.bar is not None:
-            self.bar.set_postfix_str(f"units {self.count}/{self.todo} done, {self.todo - self.count} left", refresh=False)
+            self.bar.set_postfix_str(f"units {self.count}/{self.todo} done, {self.todo - self.count} left",
+                                     refresh=False)
 
     def _end(self, phase: str):
         self.phase_end[phase] = time.perf_counter() - self.t0

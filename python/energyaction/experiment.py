@@ -339,10 +339,18 @@ def _init_worker(setup: Sequence[str]):
 #: Cost model of the dry run and the progress bar's ETA: seconds of one core on the 2-core
 #: development machine (docs/results phase timings): a training step at the reference size
 #: (batch 256, hidden 192, depth 3; scaled by batch x hidden^2 x depth), one evaluation episode
-#: (composed adaptive methods x 1.15), one demonstration episode, and fixed per-unit overheads
-#: (process start, imports, model loading).
-COST_MODEL = {"train_step_s": 0.04, "eval_episode_s": 1.25, "adaptive_factor": 1.15, "collect_episode_s": 1.0,
+#: (per task in :data:`EVAL_EPISODE_S`, else ``eval_episode_s``; composed adaptive methods
+#: x 1.15), one demonstration episode, and fixed per-unit overheads (process start, imports,
+#: model loading).
+COST_MODEL = {"train_step_s": 0.04, "eval_episode_s": 2.0, "adaptive_factor": 1.15, "collect_episode_s": 1.0,
               "unit_overhead_s": 3.0, "calibration_s": 2.0}
+#: Seconds per evaluation episode and task (docs/results/study_13_tasks: joint, independent and
+#: full at N = 20, two workers on the 2-core machine).
+EVAL_EPISODE_S = {"dual_push_buttons": 1.19, "coordinated_lift_ball": 1.58, "coordinated_push_box": 1.63,
+                  "handover_item_easy": 1.67, "handover_item": 3.45, "coordinated_lift_tray": 3.41,
+                  "bimanual_pick_plate": 1.26, "bimanual_pick_laptop": 1.87, "bimanual_straighten_rope": 4.0,
+                  "coordinated_put_item_in_drawer": 3.17, "coordinated_put_bottle_in_fridge": 3.23,
+                  "coordinated_take_tray_out_of_oven": 9.84, "bimanual_sweep_to_dustpan": 3.55}
 
 
 def _train_scale(cfg: ExperimentConfig) -> float:
@@ -355,9 +363,9 @@ def _stage2_steps(cfg: ExperimentConfig) -> int:
             + (cfg.coord_steps if s2.coordination else 0))
 
 
-def unit_cost_s(cfg: ExperimentConfig, phase: str, count: int = 0, method: str = "") -> float:
+def unit_cost_s(cfg: ExperimentConfig, phase: str, count: int = 0, method: str = "", task: str = "") -> float:
     """Estimated seconds of one unit (:data:`COST_MODEL`): ``collect`` of ``count`` episodes,
-    ``stage1``, ``stage2``, ``eval`` of ``method`` over ``cfg.episodes`` episodes."""
+    ``stage1``, ``stage2``, ``eval`` of ``method`` on ``task`` over ``cfg.episodes`` episodes."""
     c = COST_MODEL
     if phase == "collect":
         return c["unit_overhead_s"] + c["collect_episode_s"] * count
@@ -369,7 +377,7 @@ def unit_cost_s(cfg: ExperimentConfig, phase: str, count: int = 0, method: str =
         return c["unit_overhead_s"] + c["train_step_s"] * _train_scale(cfg) * _stage2_steps(cfg) + calib
     if phase == "eval":
         factor = c["adaptive_factor"] if method in ("full_alg1", "full_alg2") else 1.0
-        return c["unit_overhead_s"] + c["eval_episode_s"] * factor * cfg.episodes
+        return c["unit_overhead_s"] + EVAL_EPISODE_S.get(task, c["eval_episode_s"]) * factor * cfg.episodes
     raise ValueError(f"phase: expected collect|stage1|stage2|eval, got {phase!r}")
 
 
@@ -417,7 +425,8 @@ def build_graph(cfg: ExperimentConfig):
             for m in cfg.methods:
                 for t in cfg.bimanual_tasks:
                     g.add(Unit(eval_key(s, n, m, t), "eval", _unit_eval, (cfg, s, n, m, t),
-                               deps=(f"stage2/seed{s}_n{n}",), resources=small, cost_s=unit_cost_s(cfg, "eval", method=m)))
+                               deps=(f"stage2/seed{s}_n{n}",), resources=small,
+                               cost_s=unit_cost_s(cfg, "eval", method=m, task=t)))
     return g.validate()
 
 
