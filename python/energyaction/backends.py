@@ -233,7 +233,7 @@ class Progress:
         if enabled and todo:
             from tqdm.auto import tqdm
             total = max(1e-6, sum(graph.units[k].cost_s for k in todo))
-            self.bar = tqdm(total=total, desc="study", bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix} "
+            self.bar = tqdm(total=total, desc="study", bar_format="{desc}: {percentage:3.0f}%|{bar}| "
                             "[{elapsed}<{remaining}]", dynamic_ncols=True)
             self._postfix()
         for phase in dict.fromkeys(u.phase for u in graph):   # phases with nothing to do end now
@@ -242,8 +242,8 @@ class Progress:
 
     def _postfix(self):
         if self.bar is not None:
-            self.bar.set_postfix_str(f"units {self.count}/{self.todo} done, {self.todo - self.count} left",
-                                     refresh=False)
+            self.bar.set_description_str(f"study: units {self.count}/{self.todo} done, {self.todo - self.count} left",
+                                         refresh=False)
 
     def _end(self, phase: str):
         self.phase_end[phase] = time.perf_counter() - self.t0
@@ -263,8 +263,8 @@ class Progress:
         self.count += 1
         self.left[phase] -= 1
         if self.bar is not None:
-            self.bar.update(self.graph.units[key].cost_s)
             self._postfix()
+            self.bar.update(self.graph.units[key].cost_s)
         if self.left[phase] == 0:
             self._end(phase)
 
