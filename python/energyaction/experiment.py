@@ -467,8 +467,9 @@ def plan(cfg: ExperimentConfig, slots: Optional[int] = None) -> Dict:
 
 
 def format_plan(p: Mapping) -> str:
-    lines = [f"{'unit':<60} {'phase':<7} {'est. s':>8}"]
-    lines += [f"{u['key']:<60} {u['phase']:<7} {u['cost_s']:>8.0f}" for u in p["units"]]
+    w = max([len(u["key"]) for u in p["units"]] + [4])
+    lines = [f"{'unit':<{w}} {'phase':<7} {'est. s':>8}"]
+    lines += [f"{u['key']:<{w}} {u['phase']:<7} {u['cost_s']:>8.0f}" for u in p["units"]]
     by = {}
     for u in p["units"]:
         by[u["phase"]] = by.get(u["phase"], 0) + 1
