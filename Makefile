@@ -28,6 +28,8 @@ pydeps:
 	  "h5py>=3.8" "gymnasium>=0.29" "tqdm>=4.60" "pytest>=7" "scipy>=1.10" "pybullet>=3.2"
 	@$(PIP) install -q "imageio>=2.28" "imageio-ffmpeg>=0.4.9" "viser>=1.0" "nbclient>=0.9" "nbformat>=5.9" \
 	  "ipykernel>=6"
+	@# Ray (the optional .[ray] extra, experiment --backend ray); its requirements do not include torch.
+	@$(PYTHON) -c "import ray" 2>/dev/null || $(PIP) install -q "ray>=2.9"
 
 # Headless browser for the viewer's page test (tests/python/test_viewer_browser.py).
 VIEWER_SYS_PKGS := chromium
