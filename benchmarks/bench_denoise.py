@@ -1,6 +1,6 @@
 """Composed bimanual action: C++ core vs PyTorch eager, same weights, same run.
 
-Computation (one action): 5 flow-matching Euler steps, batch 1, of the composed field (DESIGN §3)
+Computation (one action): 5 flow-matching Euler steps, batch 1, of the composed field (docs/design.md §3)
     v = v_bi(x | none) + (v_L(x_L | c_L) - v_L(x_L | none)) + (v_R(x_R | c_R) - v_R(x_R | none)),
 i.e. 5 field (MLP) evaluations per step, 25 per action, over three networks: left arm, right arm
 (condition dropped = zero condition, as in classifier-free guidance) and the bimanual prior.

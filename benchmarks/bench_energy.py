@@ -3,7 +3,7 @@
 Figures (best of `repeat`, wall clock from Python, so they include the binding overhead):
 1. us per candidate for E_coord value + gradient (batch of 256), joint_space and link_distance
    modes; baselines in the same run: the same gradient by central finite differences of the C++
-   value (32 extra evaluations, what DESIGN §4 rules out) and, for the position terms 0..4 alone,
+   value (32 extra evaluations, what docs/design.md §4 rules out) and, for the position terms 0..4 alone,
    a vectorised NumPy implementation.
 2. us per bimanual action (batch 1 and per row of batch 64) with 5 flow-Euler steps of a
    composition of 5 networks per step (bimanual prior, left/right conditional and unconditional;

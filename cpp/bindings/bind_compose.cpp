@@ -1,4 +1,4 @@
-// energyaction._core.compose: the bimanual ComposedField (DESIGN §3).
+// energyaction._core.compose: the bimanual ComposedField (docs/design.md §3).
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
@@ -23,7 +23,7 @@ py::object field_or_none(const ea::denoise::FieldPtr& f) {
 }  // namespace
 
 void bind_compose(py::module_& m) {
-  m.doc() = "Composition of arm fields into a bimanual field (DESIGN §3)";
+  m.doc() = "Composition of arm fields into a bimanual field (docs/design.md §3)";
   py::class_<ComposedField, Field, std::shared_ptr<ComposedField>>(m, "ComposedField")
       .def(py::init([](const py::object& left, const py::object& right, const py::object& prior, double w_left,
                        double w_right, std::optional<bool> parallel) {

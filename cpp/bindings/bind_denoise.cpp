@@ -105,7 +105,7 @@ using ea::bindings::result_trajectory;
 using ea::bindings::to_numpy;
 
 void bind_denoise(py::module_& m) {
-  m.doc() = "Denoising core: VP schedules, step functions, common-frame fields, samplers (DESIGN §2)";
+  m.doc() = "Denoising core: VP schedules, step functions, common-frame fields, samplers (docs/design.md §2)";
 
   py::class_<DiffusionSchedule>(m, "DiffusionSchedule")
       .def(py::init<int, const std::string&, double, double>(), py::arg("num_train_steps"),

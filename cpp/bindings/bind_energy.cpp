@@ -1,5 +1,5 @@
 // energyaction._core.energy: action codec, coordination / compositional / total energies,
-// coordination guidance (GuidedField), landscapes, energy-aware samplers (DESIGN §2, §4, §5).
+// coordination guidance (GuidedField), landscapes, energy-aware samplers (docs/design.md §2, §4, §5).
 #include <pybind11/eigen.h>
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
@@ -106,7 +106,7 @@ py::list matrices(const std::vector<RowMatrixXd>& ms) {
 }  // namespace
 
 void bind_energy(py::module_& m) {
-  m.doc() = "Energies of EnergyAction (DESIGN §4-5): codec, coordination, compositional, guidance, landscapes, "
+  m.doc() = "Energies of EnergyAction (docs/design.md §4-5): codec, coordination, compositional, guidance, landscapes, "
             "energy-aware denoising";
 
   m.attr("term_names") = py::cast(std::vector<std::string>(term_names().begin(), term_names().end()));

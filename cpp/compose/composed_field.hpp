@@ -1,5 +1,5 @@
 #pragma once
-/// Bimanual composition of two arm fields (DESIGN §3, paper §3.2).
+/// Bimanual composition of two arm fields (docs/design.md §3, paper §3.2).
 #include <memory>
 #include <mutex>
 

@@ -1,5 +1,5 @@
 #pragma once
-/// Energy-aware denoising (DESIGN §5, paper §3.5) with flow-Euler steps on any Field.
+/// Energy-aware denoising (docs/design.md §5, paper §3.5) with flow-Euler steps on any Field.
 ///
 /// Algorithm 1 (adaptive): one field evaluation at s = 0 gives x1_hat_0 and E_0 = E_total(x1_hat_0);
 ///   K = adaptive_step_count(E_0); then K uniform Euler steps (ds = 1/K) from the same x_0, the first

@@ -7,7 +7,7 @@
 
 namespace ea::denoise {
 
-/// A VP epsilon model queried in the common frame (DESIGN §2). evaluate(x_s, s) maps s to the
+/// A VP epsilon model queried in the common frame (docs/design.md §2). evaluate(x_s, s) maps s to the
 /// continuous level with matching SNR (DiffusionSchedule::level_for_time), rescales the input to
 /// the VP frame, calls predict_epsilon(), and converts back:
 ///   inside the SNR range: x_k = x_s sqrt(ab)/s (= x_s sqrt(1-ab)/(1-s)), eps_hat = model eps,

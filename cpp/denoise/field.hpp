@@ -1,5 +1,5 @@
 #pragma once
-/// The common-frame field interface every policy, composition and guidance implements (DESIGN §2).
+/// The common-frame field interface every policy, composition and guidance implements (docs/design.md §2).
 #include <memory>
 
 #include "common/types.hpp"

@@ -3,7 +3,7 @@
 ///
 /// Both wrap an ea::nn::Network f(x, t, cond) with input_dim = output_dim = D. Condition dropped
 /// (use_condition = false) means the network receives a zero condition vector: this is how
-/// classifier-free condition dropout is trained (DESIGN §3, dropout p = 0.1), so training code
+/// classifier-free condition dropout is trained (docs/design.md §3, dropout p = 0.1), so training code
 /// must zero the condition of the dropped samples. Batch 1 runs Network::forward_one (no heap
 /// allocation once the output is sized); larger batches run the batched forward pass.
 #include <memory>

@@ -1,5 +1,5 @@
 #pragma once
-/// VP (DDPM/DDIM) noise schedules and the continuous common-frame mapping of DESIGN §2.
+/// VP (DDPM/DDIM) noise schedules and the continuous common-frame mapping of docs/design.md §2.
 #include <string>
 #include <vector>
 
@@ -27,7 +27,7 @@ struct LevelQuery {
 /// Discrete VP schedule over K train levels k = 0..K-1 (k = 0 least noise).
 /// x_k = sqrt(alpha_bar_k) x0 + sqrt(1 - alpha_bar_k) eps, alpha_bar_k = prod_{j<=k} (1 - beta_j).
 ///
-/// Common frame (DESIGN §2): FM time s and VP level k describe the same noisy point when their
+/// Common frame (docs/design.md §2): FM time s and VP level k describe the same noisy point when their
 /// signal-to-noise ratios agree, sqrt(ab)/sqrt(1-ab) = s/(1-s), i.e. log-SNR
 /// lambda = log(ab/(1-ab)) = 2 log(s/(1-s)); then x_k = x_s * sqrt(ab)/s = x_s * sqrt(1-ab)/(1-s).
 /// Between integer levels the continuous level interpolates lambda linearly, so at a continuous

@@ -1,5 +1,5 @@
 #pragma once
-/// Single denoising steps with the random noise passed in (DESIGN §2), batched B×D.
+/// Single denoising steps with the random noise passed in (docs/design.md §2), batched B×D.
 #include <optional>
 
 #include "denoise/schedule.hpp"

@@ -1,5 +1,5 @@
 #pragma once
-/// Keypose action codec (DESIGN §2): external per-arm action a = [p(3) m, q(4) xyzw, g(1)] (8)
+/// Keypose action codec (docs/design.md §2): external per-arm action a = [p(3) m, q(4) xyzw, g(1)] (8)
 /// ↔ internal denoising vector x = [p_n(3), r6(6), g_n(1)] (10).
 ///   p_n = 2 (p - lower) / (upper - lower) - 1   (affine, not clamped)
 ///   r6  = [R(:,0); R(:,1)]                       (first two columns of R(q/|q|), column-major)
@@ -88,7 +88,7 @@ class BimanualCodec {
   ArmCodec left_, right_;
 };
 
-/// World positions of the two arm bases (DESIGN §6): left (0, +0.37, 0), right (0, -0.37, 0).
+/// World positions of the two arm bases (docs/design.md §6): left (0, +0.37, 0), right (0, -0.37, 0).
 inline Eigen::Vector3d default_left_base() { return {0.0, 0.37, 0.0}; }
 inline Eigen::Vector3d default_right_base() { return {0.0, -0.37, 0.0}; }
 

@@ -1,5 +1,5 @@
 #pragma once
-/// Compositional energy E_comp (DESIGN §5) and the total energy E_total = E_comp + E_coord.
+/// Compositional energy E_comp (docs/design.md §5) and the total energy E_total = E_comp + E_coord.
 ///
 /// E_comp(x1) = Σ_{i∈{L,R}} (1/M) Σ_m |v_i(x_m, s_m | c_i) - (x1_i - eps_m,i)|²,
 /// x_m = (1 - s_m) eps_m,i + s_m x1_i: the flow-matching loss of the candidate under each arm's

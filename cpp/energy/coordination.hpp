@@ -1,7 +1,7 @@
 #pragma once
-/// Coordination energy E_coord (DESIGN §4, paper §3.3–3.4) on external bimanual actions.
+/// Coordination energy E_coord (docs/design.md §4, paper §3.3–3.4) on external bimanual actions.
 ///
-/// Candidate a_t = [a_L; a_R] (16, DESIGN §2), history = [a_{t-3}; a_{t-2}; a_{t-1}] (48, oldest
+/// Candidate a_t = [a_L; a_R] (16, docs/design.md §2), history = [a_{t-3}; a_{t-2}; a_{t-1}] (48, oldest
 /// first, each 16 = [a_L; a_R]), current joints = [j_L(7); j_R(7)] (14, rad). Positions p are the
 /// first three entries of each arm's 8-vector. Terms, k = 0..5:
 ///   0 E_vel  = Σ_i |p_t - p_{t-1}|²

@@ -1,5 +1,5 @@
 #pragma once
-/// Coordination guidance as a field (DESIGN §4):
+/// Coordination guidance as a field (docs/design.md §4):
 ///   v_total(x, s) = v_comp(x, s) - clip(gamma(s) * J_dec(x1_hat)^T ∇_a E_coord(decode(x1_hat)), max_norm),
 /// x1_hat the composed field's one-step estimate (its dependence on x treated as identity, the usual
 /// guidance approximation); x1_hat and eps_hat of the output are recomputed from v_total.

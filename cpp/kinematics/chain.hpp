@@ -213,7 +213,7 @@ class Chain {
   std::vector<LinkCapsule> capsules_;
 };
 
-/// Franka Panda in the dual-arm layout (DESIGN §2): world pose of the base of `arm` ("left" at
+/// Franka Panda in the dual-arm layout (docs/design.md §2): world pose of the base of `arm` ("left" at
 /// y = +0.37 m, "right" at y = -0.37 m, z = 0, both facing +x). Throws std::invalid_argument otherwise.
 Eigen::Isometry3d dual_arm_base_pose(const std::string& arm);
 /// Lateral base offset of the dual-arm layout (m).

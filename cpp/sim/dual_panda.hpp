@@ -1,5 +1,5 @@
 #pragma once
-/// Two Franka Pandas on a table (DESIGN §2/§6) with arm handles and the bimanual keypose executor.
+/// Two Franka Pandas on a table (docs/design.md §2/§6) with arm handles and the bimanual keypose executor.
 ///
 /// Layout: table top at z = 0; arm bases at (0, +0.37, 0) ("left") and (0, -0.37, 0) ("right"),
 /// both facing +x. Keyposes per arm are [p(3) m, q(4) xyzw, g] of the TCP frame panda_grasptarget in

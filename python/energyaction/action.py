@@ -1,4 +1,4 @@
-"""Keypose action codec (DESIGN §2): external actions <-> internal denoising vectors.
+"""Keypose action codec (docs/design.md §2): external actions <-> internal denoising vectors.
 
 Per arm, external ``a = [p (3, m, world), q (4, xyzw), g (1, 1 open / 0 closed)]`` (8 numbers)
 and internal ``x = [p_n (3), r6 (6), g_n (1)]`` (10 numbers):
@@ -41,7 +41,7 @@ DEFAULT_BOX_LOWER = np.asarray(_e.default_box_lower_relative(), dtype=np.float64
 DEFAULT_BOX_UPPER = np.asarray(_e.default_box_upper_relative(), dtype=np.float64)
 DEFAULT_BOX_LOWER.setflags(write=False)
 DEFAULT_BOX_UPPER.setflags(write=False)
-#: World positions of the arm bases (DESIGN §6).
+#: World positions of the arm bases (docs/design.md §6).
 LEFT_BASE = np.array([0.0, 0.37, 0.0])
 RIGHT_BASE = np.array([0.0, -0.37, 0.0])
 LEFT_BASE.setflags(write=False)

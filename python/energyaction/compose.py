@@ -1,4 +1,4 @@
-"""Bimanual composition of two arm fields (DESIGN §3, paper §3.2).
+"""Bimanual composition of two arm fields (docs/design.md §3, paper §3.2).
 
 ``v(x, s) = v_bi(x, s | none) + w_L lift_L(v_L(x_L, s | c_L) - v_L(x_L, s | none))
 + w_R lift_R(v_R(x_R, s | c_R) - v_R(x_R, s | none))`` with ``x = [x_L; x_R]`` and

@@ -1,6 +1,6 @@
 """Demonstration datasets (HDF5 via h5py) and the keyframe rule.
 
-Layout (DESIGN §6, robomimic-like), format ``energyaction.demos`` version :data:`FORMAT_VERSION`::
+Layout (docs/design.md §6, robomimic-like), format ``energyaction.demos`` version :data:`FORMAT_VERSION`::
 
     /                      attrs: format, format_version, created_by, + writer attrs (JSON-able)
     /data                  attrs: num_demos, total (samples)
@@ -9,7 +9,7 @@ Layout (DESIGN §6, robomimic-like), format ``energyaction.demos`` version :data
     /data/demo_<k>/obs/<key>   (T, ...)  observation at each keyframe (state keys; camera images
                                           ``<camera>_rgb`` uint8 (T,H,W,3), ``<camera>_depth`` float32
                                           (T,H,W) stored gzip-compressed, one chunk per frame)
-    /data/demo_<k>/actions     (T, 16) float64  next keypose [a_L; a_R] (DESIGN §2)
+    /data/demo_<k>/actions     (T, 16) float64  next keypose [a_L; a_R] (docs/design.md §2)
     /data/demo_<k>/history     (T, 3, 16) float64  last 3 executed keyposes, oldest first, padded
                                                     with the initial pose
     /data/demo_<k>/info/<key>  (T, ...)  optional per-step extras (executor report fields)

@@ -1,4 +1,4 @@
-"""Denoising policies as common-frame fields, single steps, and samplers (DESIGN §2).
+"""Denoising policies as common-frame fields, single steps, and samplers (docs/design.md §2).
 
 Conventions: flow-matching time ``s`` in [0, 1], ``s = 0`` pure noise, ``s = 1`` data,
 ``x_s = (1 - s) eps + s x1``. Every field is evaluated at ``s`` and returns

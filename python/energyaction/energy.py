@@ -1,4 +1,4 @@
-"""Energies of EnergyAction (DESIGN §4-5, paper §3.3-3.5), computed by the C++ core.
+"""Energies of EnergyAction (docs/design.md §4-5, paper §3.3-3.5), computed by the C++ core.
 
 Actions and context (per decision, per batch row):
 
@@ -100,7 +100,7 @@ def _nonneg(name: str, value: Any) -> float:
 
 def pad_history(past: Any) -> np.ndarray:
     """History vector (48,) from the executed keyposes so far, ``past`` (n, 16) oldest first, n >= 1:
-    the last three, padded at the front by repeating the first one (DESIGN §2)."""
+    the last three, padded at the front by repeating the first one (docs/design.md §2)."""
     p = _matrix("past", past, 16)
     if p.shape[0] < 1:
         raise ValueError("past: expected at least one keypose")
@@ -247,7 +247,7 @@ def _core_network(network, name: str):
 
 
 class CoordinationEnergy:
-    """E_coord of DESIGN §4 with both arms' kinematics and optional adaptive weights.
+    """E_coord of docs/design.md §4 with both arms' kinematics and optional adaptive weights.
 
     Args:
         params: :class:`CoordinationParams` (default values if None).

@@ -1,4 +1,4 @@
-// ComposedField (DESIGN §3): algebra, evaluation sharing, and sampling of the exact product.
+// ComposedField (docs/design.md §3): algebra, evaluation sharing, and sampling of the exact product.
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>

@@ -27,7 +27,7 @@ REGISTRY: Dict[str, tuple] = {
     "ddim": (DDIMConfig, DDIMPolicy),
 }
 KINDS = tuple(REGISTRY)
-#: Per-arm internal dimension and bimanual dimension (DESIGN §2).
+#: Per-arm internal dimension and bimanual dimension (docs/design.md §2).
 ARM_DIM = 10
 BIMANUAL_DIM = 20
 

@@ -2,7 +2,7 @@
 
 A policy is a denoising network ``f(x, t, cond)`` built from the ``energyaction.nn`` layer spec
 (so the identical network runs in the C++ runtime) plus the rule that turns it into a field in
-the common frame of DESIGN §2 — velocity for flow matching, noise for DDPM/DDIM. Three roles use
+the common frame of docs/design.md §2 — velocity for flow matching, noise for DDPM/DDIM. Three roles use
 the same classes: the unimanual conditional arm policy (dim 10, cond = one arm's condition), the
 bimanual unconditional prior (dim 20, no cond) and the joint bimanual conditional policy
 (dim 20, cond = ``[c_L; c_R]``).

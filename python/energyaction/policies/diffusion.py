@@ -3,7 +3,7 @@
 Training (Ho et al. 2020): k ~ U{0..K-1}, x_k = sqrt(ab_k) x1 + sqrt(1-ab_k) eps, loss
 |f(x_k, k, cond) - eps|^2. The network's time input is the (continuous) train level k, which is
 what the C++ ``DiffusionPolicy`` feeds it when it evaluates the policy in the common frame at the
-level whose SNR matches the FM time s (DESIGN §2).
+level whose SNR matches the FM time s (docs/design.md §2).
 """
 from __future__ import annotations
 

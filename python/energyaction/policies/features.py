@@ -3,7 +3,7 @@
 Every policy network takes its condition as one flat float32 vector ``cond`` (the C++ fields feed
 it to the MLP unchanged; a dropped condition is the zero vector). The vector for arm ``i`` is
 expressed in that arm's base frame (bases face +x, so only the translation differs), which lets
-one unimanual network serve either arm (DESIGN §2, §3):
+one unimanual network serve either arm (docs/design.md §2, §3):
 
 ==========================  ======================================================================
 block                       contents (per row)

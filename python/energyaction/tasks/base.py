@@ -14,7 +14,7 @@ Every task, unimanual or bimanual, exposes the same observation (shapes fixed ac
 
 The instruction is the string :attr:`Task.instruction` (not part of the array dict).
 Actions are 16-D keyposes ``[a_L; a_R]``, each ``[p(3), q(4) xyzw, g]`` of the TCP frame
-``panda_grasptarget`` in the world frame (DESIGN §2).
+``panda_grasptarget`` in the world frame (docs/design.md §2).
 """
 from __future__ import annotations
 

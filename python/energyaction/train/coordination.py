@@ -1,4 +1,4 @@
-"""Contrastive training of the coordination-weight network (DESIGN §4).
+"""Contrastive training of the coordination-weight network (docs/design.md §4).
 
 The C++ coordination energy weighs its six raw terms with ``w = softmax(MLP(f) / T)``,
 ``f = [a_L(8); a_R(8); v_L(3); v_R(3)]`` (external, world frame, v_i = p_t − p_{t−1}), and

@@ -1,6 +1,6 @@
 """Training arrays from demonstration samples (``energyaction.data.DemoReader.samples()`` layout).
 
-Targets live in the internal frame of DESIGN §2 (``energyaction.energy`` action codec, per-arm
+Targets live in the internal frame of docs/design.md §2 (``energyaction.energy`` action codec, per-arm
 workspace box relative to the arm base); conditions come from
 :class:`energyaction.policies.ConditionEncoder`.
 """

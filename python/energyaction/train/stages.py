@@ -1,4 +1,4 @@
-"""The two training stages of EnergyAction (paper §4, DESIGN §3–4).
+"""The two training stages of EnergyAction (paper §4, docs/design.md §3–4).
 
 Stage 1: pre-train ONE unimanual conditional policy on unimanual-task demonstrations from either
 arm (inputs in the acting arm's base frame). Stage 2, per bimanual training set (N demos per

@@ -1,4 +1,4 @@
-"""Flow-matching policy (DESIGN §2): x_s = (1-s) eps + s x1, target v* = x1 - eps, s = 0 noise."""
+"""Flow-matching policy (docs/design.md §2): x_s = (1-s) eps + s x1, target v* = x1 - eps, s = 0 noise."""
 from __future__ import annotations
 
 from dataclasses import dataclass
