@@ -8,10 +8,11 @@ CPP_BUILD ?= build/cpp-tests
 SUDO      := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 SYS_PKGS  := cmake g++ make pkg-config libbullet-dev liburdfdom-dev libeigen3-dev \
              libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev \
-             libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri libgtest-dev libtinyxml-dev ccache
+             libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri libgtest-dev libtinyxml-dev ccache \
+             ninja-build python3-dev python3-venv
 TORCH_PIN ?= torch==2.13.0
 
-.PHONY: all sysdeps pydeps install demo test test-cpp test-python bench clean
+.PHONY: all sysdeps pydeps install venv demo test test-cpp test-python bench clean
 
 all: install
 
@@ -41,8 +42,22 @@ test-cpp: sysdeps pydeps
 	cmake --build $(CPP_BUILD) -j $(JOBS)
 	cd $(CPP_BUILD) && ctest --output-on-failure -j $(JOBS)
 
-test-python: install
-	cd tests/python && $(PYTHON) -m pytest -q -rs --durations=15 .
+# The Python tests run once, against the package installed the way the README tells users to:
+# a fresh venv, the CPU torch, then a plain `pip install .` (build isolation on; the build folder
+# build/<wheel_tag> is reused between installs). pytest runs from a folder outside the source
+# tree, so the tests see only what the install put into the venv: a missing install step fails.
+VENV ?= build/venv
+venv: sysdeps
+	@test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
+	@$(VENV)/bin/python -c "import torch" 2>/dev/null || $(VENV)/bin/pip install -q $(TORCH_PIN)
+	$(VENV)/bin/pip install -q ".[test,bench]"
+	@cd / && env -u ENERGYACTION_CORE_DIR -u PYTHONPATH $(abspath $(VENV))/bin/python -c \
+	  "import energyaction, sys; p = energyaction.__file__; assert p.startswith(sys.prefix), p; print('energyaction', energyaction.__version__, 'in', sys.prefix)"
+
+test-python: venv
+	@run=$$(mktemp -d) && cd $$run && env -u ENERGYACTION_CORE_DIR -u PYTHONPATH \
+	  $(abspath $(VENV))/bin/python -m pytest -q -rs --durations=15 -p no:cacheprovider \
+	  -c $(CURDIR)/pyproject.toml --rootdir $(CURDIR) $(CURDIR)/tests/python; rc=$$?; rm -rf $$run; exit $$rc
 
 test: test-cpp test-python
 
