@@ -14,3 +14,8 @@ if _os.environ.get("ENERGYACTION_CORE_DIR"):
 from . import _core  # noqa: E402
 
 with_egl = bool(_core.with_egl)
+
+# Gymnasium ids "energyaction/<task>-v0" for every built-in task (energyaction.envs.register_envs).
+from .envs import register_envs as _register_envs  # noqa: E402
+
+_register_envs()

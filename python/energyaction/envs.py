@@ -1,13 +1,35 @@
 """Gymnasium environments over the task suite.
 
-``make_env(task_name, obs_mode="state"|"rgbd"|"pointcloud", ...)`` returns a :class:`TaskEnv`:
+Every registered task is a Gymnasium id ``"energyaction/<task>-v0"``, registered when
+``energyaction`` is imported (:func:`register_envs`; tasks registered later need another call)::
+
+    import gymnasium as gym, energyaction
+    env = gym.make("energyaction/push_button-v0", obs_mode="state", render_mode=None)
+    envs = gym.make_vec("energyaction/push_button-v0", num_envs=4, vectorization_mode="sync")
+
+``gym.make`` runs the env checker (``disable_env_checker=False``); its keyword arguments are those
+of :class:`TaskEnv`. The registered ids default to ``action_mode="normalized"``, Gymnasium's
+convention; :func:`make_env` (what the project's own evaluation uses) defaults to
+``action_mode="keypose"``.
+
+Action space (``action_mode``):
+
+- ``"keypose"``: (16,) float32 ``[a_L; a_R]``, each arm ``[x, y, z, qx, qy, qz, qw, g]`` in the world
+  frame (m; quaternion xyzw; gripper 0 closed .. 1 open), within :data:`ACTION_POSITION_BOUNDS`
+  per position axis, [-1, 1] per quaternion entry and [0, 1] for the gripper.
+- ``"normalized"``: (16,) float32 in [-1, 1], mapped affinely onto the keypose bounds above
+  (:func:`denormalize_action` / :func:`normalize_action`): -1 is the lower and +1 the upper bound
+  of each entry; quaternion entries pass unchanged; the gripper maps -1 → 0 (closed), +1 → 1 (open).
+
+``make_env(task_name, obs_mode="state"|"rgbd"|"pointcloud", ...)`` returns a :class:`TaskEnv`
+(with ``spec`` set to its registered id's, when the task is registered):
 
 - ``reset(seed=None, options=None) -> (obs, info)``: ``seed`` is the task seed (``reset(seed=s)``
   reproduces ``tasks.make(name, seed=s)``); without a seed the task seed is drawn from the env's
   ``np_random``. ``options`` may hold ``variation`` (int).
-- ``step(action) -> (obs, reward, terminated, truncated, info)``: ``action`` (16,) keyposes
-  ``[a_L; a_R]`` (DESIGN §2; quaternions are normalised, grippers clipped to [0, 1]); both arms move
-  together. ``reward`` = 1 on success else 0; ``terminated`` on success; ``truncated`` after
+- ``step(action) -> (obs, reward, terminated, truncated, info)``: ``action`` (16,) in the action
+  space above (keyposes ``[a_L; a_R]``, docs/design.md §2; quaternions are normalised, grippers
+  clipped to [0, 1]); both arms move together. ``reward`` = 1 on success else 0; ``terminated`` on success; ``truncated`` after
   ``max_keyposes`` keyposes. ``info``: ``success`` bool, ``arm_contacts`` int (arm-arm contacts during
   this step), ``report`` (the executor report dict), ``instruction`` str.
 
@@ -25,6 +47,7 @@ Observations (``gymnasium.spaces.Dict``):
 """
 from __future__ import annotations
 
+import copy
 from typing import Dict, Optional, Sequence, Union
 
 import gymnasium as gym
@@ -35,9 +58,13 @@ from . import tasks as task_registry
 from .tasks import ACTION_DIM, HISTORY_LEN, NUM_SLOTS, SLOT_FEATURES, Task
 from .tasks.scene_task import CAMERAS
 
-__all__ = ["TaskEnv", "make_env", "OBS_MODES", "WORKSPACE", "register_envs"]
+__all__ = ["TaskEnv", "make_env", "OBS_MODES", "ACTION_MODES", "WORKSPACE", "register_envs", "env_id",
+           "normalize_action", "denormalize_action"]
 
 OBS_MODES = ("state", "rgbd", "pointcloud")
+ACTION_MODES = ("keypose", "normalized")
+#: Namespace of the registered Gymnasium ids.
+NAMESPACE = "energyaction"
 #: Workspace crop (m, world frame): rows x, y, z; columns min, max.
 WORKSPACE = np.array([[-0.1, 1.0], [-0.8, 0.8], [-0.02, 0.8]])
 #: Bound (m) of every position in the observation space (objects that fell off the table included).
@@ -46,6 +73,31 @@ POSITION_LIMIT = 5.0
 DEPTH_LIMIT = 10.0
 #: Action bounds (m) for the keypose positions.
 ACTION_POSITION_BOUNDS = np.array([[-0.2, 1.1], [-1.0, 1.0], [-0.1, 1.1]])
+#: (16,) lower / upper bounds of a keypose action ``[a_L; a_R]`` (positions m, quaternion, gripper).
+KEYPOSE_LOW = np.tile(np.concatenate([ACTION_POSITION_BOUNDS[:, 0], -np.ones(4), [0.0]]), 2)
+KEYPOSE_HIGH = np.tile(np.concatenate([ACTION_POSITION_BOUNDS[:, 1], np.ones(4), [1.0]]), 2)
+
+
+def denormalize_action(action) -> np.ndarray:
+    """(..., 16) action in [-1, 1] → keypose action (float64), affine per entry onto
+    [KEYPOSE_LOW, KEYPOSE_HIGH] (values outside [-1, 1] are clipped first)."""
+    a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+    if a.shape[-1:] != (16,):
+        raise ValueError(f"action: expected shape (..., 16), got {a.shape}")
+    return KEYPOSE_LOW + 0.5 * (a + 1.0) * (KEYPOSE_HIGH - KEYPOSE_LOW)
+
+
+def normalize_action(keypose) -> np.ndarray:
+    """Inverse of :func:`denormalize_action`: (..., 16) keypose action → [-1, 1] (float64, clipped)."""
+    k = np.asarray(keypose, dtype=np.float64)
+    if k.shape[-1:] != (16,):
+        raise ValueError(f"keypose: expected shape (..., 16), got {k.shape}")
+    return np.clip(2.0 * (k - KEYPOSE_LOW) / (KEYPOSE_HIGH - KEYPOSE_LOW) - 1.0, -1.0, 1.0)
+
+
+def env_id(task_name: str, prefix: str = NAMESPACE) -> str:
+    """Gymnasium id of a task: ``"<prefix>/<task_name>-v0"``."""
+    return f"{prefix}/{task_name}-v0"
 
 
 class TaskEnv(gym.Env):
@@ -60,6 +112,7 @@ class TaskEnv(gym.Env):
         voxel_size: point-cloud voxel size (m).
         max_keyposes: truncation horizon (default: the task's ``max_keyposes``).
         render_mode: None or "rgb_array" (``render()`` returns the front camera's RGB image).
+        action_mode: "keypose" (physical keyposes) or "normalized" ([-1, 1], see the module doc).
         task_kwargs: keyword arguments for ``tasks.make`` (``arm``, ``variation``, ...).
     """
 
@@ -67,9 +120,13 @@ class TaskEnv(gym.Env):
 
     def __init__(self, task: Union[str, Task], obs_mode: str = "state", *, cameras: Sequence[str] = CAMERAS,
                  image_size: int = 128, num_points: int = 4096, voxel_size: float = 0.01,
-                 max_keyposes: Optional[int] = None, render_mode: Optional[str] = None, **task_kwargs):
+                 max_keyposes: Optional[int] = None, render_mode: Optional[str] = None,
+                 action_mode: str = "keypose", **task_kwargs):
         if obs_mode not in OBS_MODES:
             raise ValueError(f"obs_mode: expected one of {OBS_MODES}, got {obs_mode!r}")
+        if action_mode not in ACTION_MODES:
+            raise ValueError(f"action_mode: expected one of {ACTION_MODES}, got {action_mode!r}")
+        self.action_mode = action_mode
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
         cameras = list(cameras)
@@ -122,9 +179,11 @@ class TaskEnv(gym.Env):
                                        np.tile(hi, (self.num_points, 1)), (self.num_points, 3), np.float32)
             obs["point_colors"] = spaces.Box(0, 255, (self.num_points, 3), np.uint8)
         self.observation_space = spaces.Dict(obs)
-        low = np.tile(np.concatenate([ACTION_POSITION_BOUNDS[:, 0], -np.ones(4), [0.0]]), 2)
-        high = np.tile(np.concatenate([ACTION_POSITION_BOUNDS[:, 1], np.ones(4), [1.0]]), 2)
-        self.action_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), (ACTION_DIM,), np.float32)
+        if action_mode == "normalized":
+            self.action_space = spaces.Box(-1.0, 1.0, (ACTION_DIM,), np.float32)
+        else:
+            self.action_space = spaces.Box(KEYPOSE_LOW.astype(np.float32), KEYPOSE_HIGH.astype(np.float32),
+                                           (ACTION_DIM,), np.float32)
 
     # ------------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: Optional[int] = None, options: Optional[Dict] = None):
@@ -140,7 +199,10 @@ class TaskEnv(gym.Env):
                              "task_seed": task_seed, "variation": int(self.task.variation), "arm": self.task.arm}
 
     def step(self, action):
-        report = self.task.step(np.asarray(action, dtype=np.float64))
+        action = np.asarray(action, dtype=np.float64)
+        if self.action_mode == "normalized":
+            action = denormalize_action(action)
+        report = self.task.step(action)
         success = bool(self.task.success())
         truncated = (not success) and self.task.num_steps >= self.max_keyposes
         info = {"success": success, "arm_contacts": int(report.get("arm_contacts", 0)), "report": report,
@@ -178,14 +240,30 @@ class TaskEnv(gym.Env):
 
 
 def make_env(task_name: Union[str, Task], obs_mode: str = "state", **kwargs) -> TaskEnv:
-    """Environment of ``task_name`` (see :class:`TaskEnv` for the keyword arguments)."""
-    return TaskEnv(task_name, obs_mode, **kwargs)
+    """Environment of ``task_name`` (see :class:`TaskEnv` for the keyword arguments); its ``spec``
+    is the registered id's (with these keyword arguments) when ``task_name`` is registered."""
+    env = TaskEnv(task_name, obs_mode, **kwargs)
+    if isinstance(task_name, str):
+        register_envs()
+        spec = gym.registry.get(env_id(task_name))
+        if spec is not None:
+            spec = copy.deepcopy(spec)
+            spec.kwargs = {**spec.kwargs, "obs_mode": obs_mode, "action_mode": "keypose", **kwargs}
+            env.spec = spec
+    return env
 
 
-def register_envs(prefix: str = "energyaction") -> None:
-    """Register every task with Gymnasium as ``"<prefix>/<task_name>-v0"`` (``gymnasium.make``)."""
+def _make_registered(task_name: str, obs_mode: str = "state", action_mode: str = "normalized", **kwargs) -> TaskEnv:
+    """Entry point of the registered ids (normalised actions by default, see the module doc)."""
+    return TaskEnv(task_name, obs_mode, action_mode=action_mode, **kwargs)
+
+
+def register_envs(prefix: str = NAMESPACE) -> None:
+    """Register every task with Gymnasium as ``"<prefix>/<task_name>-v0"`` (``gymnasium.make`` with
+    the env checker on; keyword arguments are :class:`TaskEnv`'s). Idempotent; ``import energyaction``
+    calls it, call it again after registering tasks of your own."""
     for name in task_registry.names():
-        env_id = f"{prefix}/{name}-v0"
-        if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point="energyaction.envs:make_env", kwargs={"task_name": name},
-                         disable_env_checker=True)
+        eid = env_id(name, prefix)
+        if eid not in gym.registry:
+            gym.register(id=eid, entry_point="energyaction.envs:_make_registered", kwargs={"task_name": name},
+                         disable_env_checker=False, order_enforce=True)
