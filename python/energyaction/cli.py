@@ -31,10 +31,36 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
+def version_string() -> str:
+    """``energyaction X.Y.Z (core X.Y.Z, EGL cameras on|off, Python X.Y)`` for ``--version``."""
+    import platform
+
+    from . import __version__, _core
+    return (f"energyaction {__version__} (core {_core.__version__}, EGL cameras {'on' if _core.with_egl else 'off'}, "
+            f"Python {platform.python_version()})")
+
+
+def _config_defaults(argv: Optional[List[str]]):
+    """The ExperimentConfig of ``energyaction experiment --config FILE`` (None without one): the
+    file's values become the flags' defaults, so flags given on the command line override them."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if "experiment" not in argv:
+        return None
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--config", default=None)
+    known, _ = pre.parse_known_args(argv[argv.index("experiment") + 1:])
+    if known.config is None:
+        return None
+    from .config import load_experiment_config
+    return load_experiment_config(known.config)
+
+
+def build_parser(argv: Optional[List[str]] = None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="energyaction",
                                      description="EnergyAction research sandbox: compose unimanual policies into "
                                                  "bimanual ones with energy-based models.")
+    parser.add_argument("--version", action="version", version=version_string(),
+                        help="print the package version (and the compiled core's) and exit")
     sub = parser.add_subparsers(dest="command", metavar="command")
     sub.required = True
     demo = sub.add_parser("demo-analytic", help="analytic composition demo (two 2-D Gaussian arms + coupling prior)",
@@ -53,11 +79,11 @@ def build_parser() -> argparse.ArgumentParser:
                              description=(collect_mod.__doc__ or "").split("\n\n")[0])
     collect_mod.add_arguments(collect)
     collect.set_defaults(func=collect_mod.run_from_args)
-    _add_learning_commands(sub)
+    _add_learning_commands(sub, _config_defaults(argv))
     return parser
 
 
-def _add_learning_commands(sub) -> None:
+def _add_learning_commands(sub, experiment_defaults=None) -> None:
     """demo (main job), train, eval, experiment: energyaction.{demo,train,eval,experiment}."""
     import argparse as _argparse
 
@@ -75,13 +101,25 @@ def _add_learning_commands(sub) -> None:
         p = sub.add_parser(name, help=help_text, description=doc.split("\n\n")[0],
                            epilog=doc.split("\n\n", 1)[1] if "\n\n" in doc else None,
                            formatter_class=_argparse.RawDescriptionHelpFormatter)
-        mod.add_arguments(p)
+        if mod is experiment_mod:
+            p.add_argument("--config", default=None, metavar="FILE",
+                           help="experiment config file (.toml, or .yaml with PyYAML): ExperimentConfig fields; "
+                                "flags given here override it (energyaction.config)")
+            mod.add_arguments(p, defaults=experiment_defaults)
+            p.set_defaults(config_base=experiment_defaults)
+        else:
+            mod.add_arguments(p)
         p.set_defaults(func=mod.run)
 
 
 def main(argv: Optional[List[str]] = None) -> int:
     """Entry point; returns the exit status."""
-    args = build_parser().parse_args(argv)
+    try:
+        parser = build_parser(argv)
+    except (ValueError, OSError) as exc:
+        print(f"energyaction: error: {exc}", file=sys.stderr)
+        return 2
+    args = parser.parse_args(argv)
     try:
         return args.func(args)
     except ValueError as exc:

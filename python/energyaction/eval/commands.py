@@ -4,12 +4,14 @@
         --episodes 25 --out runs/n20/eval
 
 Writes one JSON record per (method, task) and the report (results.json, table.md, table.csv,
-plots) into ``--out``; prints the table.
+plots) into ``--out``; prints the table, its rows in the order of ``--methods``. The demonstration
+count of each task column and the training seed come from the models' ``stage2.json`` (``--demos``
+/ ``--seed`` override them). A kind swap ``full[L+R]`` loads the arm kinds its name says.
+Python: :func:`energyaction.eval.evaluate` (the same call).
 """
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import Optional, Sequence
@@ -29,8 +31,10 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--kind", default="flow", choices=["flow", "ddpm", "ddim"], help="arm kind of the methods")
     p.add_argument("--episodes", type=int, default=25, help="episodes per task (default 25)")
     p.add_argument("--eval-seed", type=int, default=1_000_003, help="seed of the evaluation task seeds")
-    p.add_argument("--demos", type=int, default=0, help="label: demonstrations per task the models saw")
-    p.add_argument("--seed", type=int, default=0, help="label: training seed of the models")
+    p.add_argument("--demos", type=int, default=None,
+                   help="label: demonstrations per task the models saw (default: from <models>/stage2.json)")
+    p.add_argument("--seed", type=int, default=None,
+                   help="label: training seed of the models (default: from <models>/stage2.json)")
     p.add_argument("--max-keyposes", type=int, default=None, help="episode horizon (default: the task's)")
     p.add_argument("--steps", type=int, default=None,
                    help="fixed-step sampling steps (default: flow 20 joint/independent, 50 composed; else kind's)")
@@ -48,31 +52,16 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..envs import make_env
-    from ..experiment import ExperimentConfig, check_method, method_kinds
-    from .methods import MethodOptions, build_actor
-    from .models import ModelSet
-    from .report import atomic_write, write_report
-    from .rollout import evaluate_actor, record_from_episodes
-    methods = [check_method(m) for m in args.methods]
-    seeds_cfg = ExperimentConfig(bimanual_tasks=args.tasks, episodes=args.episodes, eval_seed=args.eval_seed,
-                                 methods=methods)
+    from .api import evaluate
     out = Path(args.out or Path(args.models) / "eval")
+    if not Path(args.models).is_dir():
+        raise ValueError(f"--models: {args.models} is not a stage-2 folder (energyaction train --stage 2 --out ...)")
     coordination = {k: v for k, v in (("d_ee", args.d_ee), ("d_joint", args.d_joint)) if v is not None}
-    records = []
-    for method in methods:
-        models = ModelSet.load(args.models, kinds=method_kinds(method, args.kind), coordination=coordination)
-        actor = build_actor(method, models, MethodOptions(steps=args.steps, gamma_max=args.gamma_max, k_max=args.k_max,
-                                                          learned_weights=not args.uniform_weights))
-        for task in args.tasks:
-            eps = evaluate_actor(lambda: make_env(task, max_keyposes=args.max_keyposes), actor,
-                                 seeds_cfg.eval_seeds(task), progress=not args.no_progress, desc=f"{method} {task}")
-            rec = record_from_episodes(method, task, args.demos, args.seed, eps)
-            atomic_write(out / f"{method}__{task}.json", json.dumps(rec))
-            records.append(rec)
-    meta = {"models": str(args.models), "coordination": coordination, "steps": args.steps,
-            "gamma_max": args.gamma_max}
-    summary = write_report(records, out, meta=meta, title="energyaction eval")
+    summary = evaluate(args.models, list(dict.fromkeys(args.methods)), args.tasks, args.episodes, kind=args.kind,
+                       eval_seed=args.eval_seed, steps=args.steps, gamma_max=args.gamma_max, k_max=args.k_max,
+                       learned_weights=not args.uniform_weights, coordination=coordination,
+                       max_keyposes=args.max_keyposes, demos=args.demos, seed=args.seed, out=out,
+                       progress=not args.no_progress)
     print(summary["markdown"])
     return 0
 

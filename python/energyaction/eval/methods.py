@@ -6,7 +6,7 @@ method               what produces the next keypose
 joint                joint bimanual policy trained from scratch on the bimanual demos
 independent          the two fine-tuned arm policies, composed without prior or coordination
                      (``[v_L(c_L); v_R(c_R)]``: the authors' released behaviour)
-ecompose             composition with the bimanual prior (DESIGN §3), no coordination
+ecompose             composition with the bimanual prior (docs/design.md §3), no coordination
 ecompose_temporal    + coordination guidance with the temporal terms only (vel, acc, jerk, sync)
 ecompose_spatial     + coordination guidance with the spatial terms only (ee, joint)
 full                 + all six terms, learned adaptive weights, fixed steps
@@ -185,7 +185,9 @@ class UnimanualActor:
 
 
 def build_actor(method: str, models: ModelSet, options: MethodOptions = MethodOptions()):
-    """The actor of ``method`` (see the module table) over ``models``."""
+    """The actor of ``method`` (see the module table) over ``models``; a kind swap
+    ``full[L+R]`` needs models loaded with those kinds (``ModelSet.for_method``), else ValueError."""
+    models.check_method(method)
     arms = [models.left.policy, models.right.policy]
     sampler, steps, schedule = sampler_for(arms)
     if sampler == "flow":

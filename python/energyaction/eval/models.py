@@ -5,12 +5,14 @@ everything a method needs: the exported arm/prior/joint fields, the composed fie
 coordination energy (Panda chains at the dual-arm bases, adaptive weight network), the guided
 field ``v_total``, the compositional energy ``E_comp`` and ``E_total``.
 
-Conditions (DESIGN §3-5): composed fields take ``[c_L; c_R]`` (each arm's own encoder); guided
+Conditions (docs/design.md §3-5): composed fields take ``[c_L; c_R]`` (each arm's own encoder); guided
 fields and energies take ``[c_L; c_R; history (48); joints (14)]``.
 """
 from __future__ import annotations
 
 import json
+import re
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Dict, Mapping, Optional, Sequence, Tuple
@@ -22,6 +24,38 @@ from ..train.coordination import TEMPORAL_TERMS, SPATIAL_TERMS, TrainedWeights, 
 from ..train.stages import TrainedPolicy, load_policy
 
 ALL_TERMS = tuple(range(6))
+#: Arm policy kinds (checkpoint files ``left_<kind>.pt`` / ``right_<kind>.pt`` of a stage-2 folder).
+ARM_KINDS = ("flow", "ddpm", "ddim")
+_SWAP = re.compile(r"^full\[(flow|ddpm|ddim)\+(flow|ddpm|ddim)\]$")
+
+
+def method_kinds(method: str, default_kind: str = "flow") -> Tuple[str, str]:
+    """(left kind, right kind) of a method: ``full[ddpm+flow]`` → ("ddpm", "flow"); any other
+    method uses ``default_kind`` for both arms."""
+    m = _SWAP.match(method)
+    if m:
+        return m.group(1), m.group(2)
+    if default_kind not in ARM_KINDS:
+        raise ValueError(f"kind: expected one of {ARM_KINDS}, got {default_kind!r}")
+    return default_kind, default_kind
+
+
+def workspace_violation(action: np.ndarray, margin: float = 0.0) -> Optional[str]:
+    """None when both TCP positions of a (16,) keypose action lie inside the box every arm
+    can reach (``energyaction.envs.ACTION_POSITION_BOUNDS``, m, world frame; widened by
+    ``margin``), else a message naming the arm, the position and the box."""
+    from ..envs import ACTION_POSITION_BOUNDS
+    a = np.asarray(action, dtype=np.float64).reshape(-1)
+    lo, hi = ACTION_POSITION_BOUNDS[:, 0] - margin, ACTION_POSITION_BOUNDS[:, 1] + margin
+    bad = []
+    for i, arm in enumerate(("left", "right")):
+        p = a[8 * i:8 * i + 3]
+        if not np.all(np.isfinite(p)) or np.any(p < lo) or np.any(p > hi):
+            bad.append(f"{arm} TCP at {np.round(p, 3).tolist()} m")
+    if not bad:
+        return None
+    return (f"{' and '.join(bad)} outside the reachable workspace box x {ACTION_POSITION_BOUNDS[0].tolist()}, "
+            f"y {ACTION_POSITION_BOUNDS[1].tolist()}, z {ACTION_POSITION_BOUNDS[2].tolist()} m")
 
 #: ``parallel`` argument of every ComposedField built here (None: the machine default, i.e. the
 #: right arm on a helper thread when there is more than one core). Worker processes of a parallel
@@ -92,14 +126,57 @@ class ModelSet:
         except TypeError as e:
             raise ValueError(f"coordination: expected CoordinationParams fields, got {sorted(overrides)} ({e})") from None
         folder = Path(folder)
-        left = load_policy(folder / f"left_{kinds[0]}.pt")
-        right = load_policy(folder / f"right_{kinds[1]}.pt")
+        kinds = tuple(kinds)
+        if len(kinds) != 2 or any(k not in ARM_KINDS for k in kinds):
+            raise ValueError(f"kinds: expected (left, right) kinds from {ARM_KINDS}, got {kinds!r}")
+        left = cls._load_arm(folder, "left", kinds[0])
+        right = cls._load_arm(folder, "right", kinds[1])
         prior = load_policy(folder / "prior.pt") if (folder / "prior.pt").exists() else None
         joint = load_policy(folder / "joint.pt") if (folder / "joint.pt").exists() else None
         weights = load_coordination_weights(folder / "coord_weights.pt") \
             if (folder / "coord_weights.pt").exists() else None
         calib = json.loads((folder / "calibration.json").read_text()) if (folder / "calibration.json").exists() else {}
         return cls(folder, left, right, prior, joint, weights, calib, overrides)
+
+    @classmethod
+    def for_method(cls, folder, method: str, kind: str = "flow",
+                   coordination: Optional[Mapping[str, object]] = None) -> "ModelSet":
+        """The models ``method`` needs: the arm kinds its name says (``full[ddpm+flow]`` loads
+        ``left_ddpm.pt`` and ``right_flow.pt``), else ``kind`` for both arms."""
+        return cls.load(folder, kinds=method_kinds(method, kind), coordination=coordination)
+
+    @staticmethod
+    def _load_arm(folder: Path, arm: str, kind: str) -> TrainedPolicy:
+        path = folder / f"{arm}_{kind}.pt"
+        if not path.exists():
+            have = sorted(p.stem.split("_", 1)[1] for p in folder.glob(f"{arm}_*.pt"))
+            raise ValueError(f"kinds: no {kind} {arm} arm in {folder} ({path.name} missing; {arm} arm kinds "
+                             f"trained there: {have or 'none'})")
+        tp = load_policy(path)
+        if tp.policy.kind != kind:
+            raise ValueError(f"kinds: {path} holds a {tp.policy.kind} policy, not the {kind} policy its name says")
+        return tp
+
+    @property
+    def kinds(self) -> Tuple[str, str]:
+        """(left, right) kinds of the loaded arm policies (read from the checkpoints)."""
+        return self.left.policy.kind, self.right.policy.kind
+
+    def check_method(self, method: str) -> None:
+        """Raise ValueError when ``method`` names arm kinds (``full[L+R]``) other than the loaded ones."""
+        m = _SWAP.match(method)
+        if m and (m.group(1), m.group(2)) != self.kinds:
+            raise ValueError(f"method {method!r}: names arm kinds {(m.group(1), m.group(2))} but the loaded arms are "
+                             f"{self.kinds}; load them with ModelSet.for_method(folder, {method!r}) "
+                             f"(or ModelSet.load(folder, kinds={(m.group(1), m.group(2))}))")
+
+    def arm_sampler(self):
+        """(sampler, steps, schedule) of the composed arms: each kind's own default sampler and
+        step count (flow Euler, DDIM 50, DDPM 100); mixed kinds share one integration of the
+        composed field at one time s, on the sampler of the kind with the most default steps
+        (``energyaction.policies.sampling.sampler_for``)."""
+        from ..policies.sampling import sampler_for
+        return sampler_for([self.left.policy, self.right.policy])
 
     # ------------------------------------------------------------------ cached C++ objects
     def _get(self, key, make):

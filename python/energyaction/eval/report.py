@@ -57,9 +57,16 @@ def _mean_std(values: Sequence[float]):
     return float(v.mean()), float(v.std(ddof=0))
 
 
-def summarize(records: Iterable[Mapping]) -> List[Dict]:
+def _method_rank(method_order: Optional[Sequence[str]] = None) -> Dict[str, int]:
+    """Row order of the methods: ``method_order`` when given (e.g. ``eval --methods``), else the
+    table order of :data:`METHOD_LABELS`."""
+    return {m: i for i, m in enumerate(method_order if method_order is not None else METHOD_LABELS)}
+
+
+def summarize(records: Iterable[Mapping], method_order: Optional[Sequence[str]] = None) -> List[Dict]:
     """One row per (method, task, demos): success/collision mean ± std over seeds (in %),
-    pooled step and latency statistics, and the step histogram."""
+    pooled step and latency statistics, and the step histogram (rows in ``method_order``, else
+    the table order)."""
     groups: Dict[tuple, List[Mapping]] = defaultdict(list)
     for r in records:
         groups[(r["method"], r["task"], int(r["demos"]))].append(r)
@@ -83,12 +90,13 @@ def summarize(records: Iterable[Mapping]) -> List[Dict]:
             "ms_per_action": float(ms.mean()) if ms.size else float("nan"),
             "ms_per_action_p90": float(np.percentile(ms, 90)) if ms.size else float("nan"),
         })
-    order = {m: i for i, m in enumerate(METHOD_LABELS)}
-    rows.sort(key=lambda r: (order.get(r["method"], 99), r["method"], r["demos"], r["task"]))
+    order = _method_rank(method_order)
+    rows.sort(key=lambda r: (order.get(r["method"], len(order)), r["method"], r["demos"], r["task"]))
     return rows
 
 
-def average_over_tasks(rows: Sequence[Mapping], records: Iterable[Mapping]) -> List[Dict]:
+def average_over_tasks(rows: Sequence[Mapping], records: Iterable[Mapping],
+                       method_order: Optional[Sequence[str]] = None) -> List[Dict]:
     """Per (method, demos): success averaged over tasks per seed, then mean ± std over seeds."""
     per_seed: Dict[tuple, Dict[int, List[float]]] = defaultdict(lambda: defaultdict(list))
     for r in records:
@@ -104,8 +112,8 @@ def average_over_tasks(rows: Sequence[Mapping], records: Iterable[Mapping]) -> L
                     "collision_mean": float(np.mean(coll)) if coll else float("nan"),
                     "mean_steps": float(np.mean(steps)) if steps else float("nan"),
                     "ms_per_action": float(np.mean(ms)) if ms else float("nan")})
-    order = {m: i for i, m in enumerate(METHOD_LABELS)}
-    out.sort(key=lambda r: (order.get(r["method"], 99), r["method"], r["demos"]))
+    order = _method_rank(method_order)
+    out.sort(key=lambda r: (order.get(r["method"], len(order)), r["method"], r["demos"]))
     return out
 
 
@@ -152,11 +160,13 @@ def csv_table(rows: Sequence[Mapping]) -> str:
     return buf.getvalue()
 
 
-def write_report(records: Sequence[Mapping], out_dir, meta: Optional[Mapping] = None, title: str = "Results") -> Dict:
-    """Write results.json, table.md, table.csv and the plots into ``out_dir``; returns the summary."""
+def write_report(records: Sequence[Mapping], out_dir, meta: Optional[Mapping] = None, title: str = "Results",
+                 method_order: Optional[Sequence[str]] = None) -> Dict:
+    """Write results.json, table.md, table.csv and the plots into ``out_dir``; returns the summary
+    (rows in ``method_order`` when given, else the table order)."""
     out_dir = Path(out_dir)
-    rows = summarize(records)
-    averages = average_over_tasks(rows, records)
+    rows = summarize(records, method_order)
+    averages = average_over_tasks(rows, records, method_order)
     md = f"# {title}\n\nSuccess rate in % (mean ± std over training seeds).\n\n" + markdown_table(rows, averages)
     summary = {"meta": dict(meta or {}), "rows": rows, "averages": averages, "records": list(records)}
     atomic_write(out_dir / "results.json", json.dumps(summary, indent=2, default=_json_default))

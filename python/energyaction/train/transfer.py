@@ -92,7 +92,7 @@ def run_stage2(pretrained: Mapping[str, TrainedPolicy], samples: Mapping[str, np
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     summary: Dict = {"config": _jsonable(asdict(cfg)), "rows": int(len(samples["target"])), "seconds": {},
-                     "loaded": []}
+                     "loaded": [], "demos_per_task": demos_per_task_by_name(samples)}
     for kind in cfg.arm_kinds:
         if kind not in pretrained:
             raise ValueError(f"pretrained: no stage-1 policy of kind {kind!r} (have {sorted(pretrained)})")
@@ -138,6 +138,14 @@ def run_stage2(pretrained: Mapping[str, TrainedPolicy], samples: Mapping[str, np
     summary["calibration"] = calibration
     atomic_write(out / "stage2.json", json.dumps(summary, indent=2))
     return summary
+
+
+def demos_per_task_by_name(samples: Mapping[str, np.ndarray]) -> Dict[str, int]:
+    """{task name: demonstrations} of stage-2 samples (``eval`` labels its table with these)."""
+    from .. import tasks
+    from .data import demos_per_task
+    names = tasks.names()
+    return {names[t] if 0 <= t < len(names) else f"task_id_{t}": n for t, n in demos_per_task(samples).items()}
 
 
 def _jsonable(o):
