@@ -379,9 +379,12 @@ def add_arguments(p: argparse.ArgumentParser, defaults: Optional[ExperimentConfi
 
 def config_from_args(args: argparse.Namespace, base: Optional[ExperimentConfig] = None) -> ExperimentConfig:
     kw = asdict(base) if base else {}
+    # A config file's seed list stays as written unless --seeds gives another count.
+    seeds = list(base.seeds) if base and args.seeds == len(base.seeds) else list(range(args.seeds))
     kw.update(out=args.out, cache=args.cache, bimanual_tasks=args.tasks, unimanual_tasks=args.unimanual_tasks,
-              demos=args.demos, seeds=list(range(args.seeds)), episodes=args.episodes, methods=args.methods,
-              kind=args.kind, workers=args.workers, device=args.device, progress=not args.no_progress,
+              demos=args.demos, seeds=seeds, episodes=args.episodes, methods=args.methods,
+              kind=args.kind, workers=args.workers, device=args.device,
+              progress=not args.no_progress and (base.progress if base else True),
               max_keyposes=args.max_keyposes, setup=args.setup, steps=args.steps, gamma_max=args.gamma_max,
               k_max=args.k_max, eval_seed=args.eval_seed)
     for name in ("pretrain_demos", "pretrain_steps", "finetune_steps", "prior_steps", "joint_steps", "coord_steps",
@@ -391,7 +394,7 @@ def config_from_args(args: argparse.Namespace, base: Optional[ExperimentConfig] 
 
 
 def run(args: argparse.Namespace) -> int:
-    cfg = config_from_args(args)
+    cfg = config_from_args(args, getattr(args, "config_base", None))
     summary = run_experiment(cfg)
     print(summary["markdown"])
     print(f"wrote {cfg.out}/results.json, table.md, table.csv, success_vs_demos.png, denoising_steps.png")

@@ -1,6 +1,16 @@
-"""One resumable, seeded training loop shared by every model this package trains."""
+"""One resumable, seeded training loop shared by every model this package trains.
+
+Loss curves: with a checkpoint ``<name>.pt``, every save also writes ``<name>.losses.csv``
+(atomically, next to it; columns ``step,loss,lr``, one row per optimiser step, earlier segments of
+a resumed run kept) and, when the optional ``tensorboard`` package is installed
+(``pip install ".[tensorboard]"``), TensorBoard event files in ``<name>.tb/`` (scalars
+``loss/<desc>`` and ``lr/<desc>``; ``tensorboard --logdir <folder>``). ``TrainConfig.log``
+= False writes neither.
+"""
 from __future__ import annotations
 
+import csv
+import io
 import math
 import time
 from dataclasses import asdict, dataclass, field
@@ -42,6 +52,8 @@ class TrainConfig:
     threads: int = 1
     progress: bool = True
     desc: str = "train"
+    #: loss curves next to the checkpoint: CSV always, TensorBoard when installed (module doc)
+    log: bool = True
 
     def __post_init__(self):
         for name in ("steps", "batch_size"):
@@ -86,6 +98,74 @@ class TrainResult:
     def final_loss(self) -> float:
         tail = self.losses[-50:]
         return float(np.mean(tail)) if tail else float("nan")
+
+
+def loss_log_path(checkpoint) -> Path:
+    """``<name>.losses.csv`` next to the checkpoint ``<name>.pt``."""
+    c = Path(checkpoint)
+    return c.with_name(c.stem + ".losses.csv")
+
+
+def tensorboard_dir(checkpoint) -> Path:
+    """``<name>.tb/`` next to the checkpoint ``<name>.pt`` (TensorBoard event files)."""
+    c = Path(checkpoint)
+    return c.with_name(c.stem + ".tb")
+
+
+def read_loss_log(path) -> List[Dict[str, float]]:
+    """Rows ``{"step", "loss", "lr"}`` of a loss CSV (OSError naming the path when unreadable)."""
+    path = Path(path)
+    try:
+        with open(path, newline="") as f:
+            rows = list(csv.DictReader(f))
+        return [{"step": int(r["step"]), "loss": float(r["loss"]), "lr": float(r["lr"])} for r in rows]
+    except (KeyError, ValueError) as e:
+        raise OSError(f"{path}: not a loss log (columns step,loss,lr): {e}") from None
+
+
+class _LossLog:
+    """CSV (and optional TensorBoard) loss curve of one checkpoint; rows of a resumed run's earlier
+    segments are kept, rows past the resume step (written after the last checkpoint) dropped."""
+
+    def __init__(self, checkpoint: Optional[Path], desc: str, start: int, enabled: bool):
+        self.path = loss_log_path(checkpoint) if (checkpoint is not None and enabled) else None
+        self.rows: List[tuple] = []
+        self.writer = None
+        self.tag = desc.replace(" ", "_") or "train"
+        if self.path is None:
+            return
+        if start > 0 and self.path.exists():
+            self.rows = [(r["step"], r["loss"], r["lr"]) for r in read_loss_log(self.path) if r["step"] <= start]
+        try:
+            from torch.utils.tensorboard import SummaryWriter
+        except ImportError:  # optional extra not installed
+            SummaryWriter = None
+        if SummaryWriter is not None:
+            self.writer = SummaryWriter(log_dir=str(tensorboard_dir(checkpoint)), purge_step=start + 1 if start else None)
+
+    def add(self, step: int, loss: float, lr: float) -> None:
+        if self.path is None:
+            return
+        self.rows.append((step, loss, lr))
+        if self.writer is not None:
+            self.writer.add_scalar(f"loss/{self.tag}", loss, step)
+            self.writer.add_scalar(f"lr/{self.tag}", lr, step)
+
+    def flush(self) -> None:
+        if self.path is None:
+            return
+        from ..data import atomic_write
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(["step", "loss", "lr"])
+        w.writerows((int(s), repr(float(l)), repr(float(r))) for s, l, r in self.rows)
+        atomic_write(self.path, buf.getvalue())
+        if self.writer is not None:
+            self.writer.flush()
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
 
 
 LossFn = Callable[[torch.nn.Module, Dict[str, torch.Tensor], torch.Generator], torch.Tensor]
@@ -142,8 +222,10 @@ def _train(model, data, loss_fn, cfg: TrainConfig, n: int, *, kind, model_config
             raise ValueError(f"checkpoint {checkpoint}: saved at step {start}, beyond the requested {cfg.steps} steps")
     result = TrainResult(step=start, resumed_from=start)
     t0 = time.perf_counter()
+    log = _LossLog(checkpoint, cfg.desc, start, cfg.log and start < cfg.steps)
 
     def save(step: int):
+        log.flush()
         if checkpoint is not None:
             save_checkpoint(checkpoint, kind=kind, step=step, config={**model_config, "train": asdict(cfg)},
                             model=model.state_dict(), optimizer=opt.state_dict(), rng=rng_state(gen),
@@ -167,6 +249,7 @@ def _train(model, data, loss_fn, cfg: TrainConfig, n: int, *, kind, model_config
         opt.step()
         result.losses.append(float(loss.detach()))
         result.step = step + 1
+        log.add(result.step, result.losses[-1], opt.param_groups[0]["lr"])
         if cfg.progress and step % 50 == 0:
             bar.set_postfix(loss=f"{result.final_loss:.4f}")
         if cfg.checkpoint_every and result.step % cfg.checkpoint_every == 0 and result.step < cfg.steps:
@@ -174,6 +257,7 @@ def _train(model, data, loss_fn, cfg: TrainConfig, n: int, *, kind, model_config
     bar.close()
     if result.step > start or checkpoint is not None and not Path(checkpoint).exists():
         save(result.step)
+    log.close()
     model.eval()
     model.to("cpu")
     result.seconds = time.perf_counter() - t0
