@@ -50,7 +50,7 @@ VENV ?= build/venv
 venv: sysdeps
 	@test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
 	@$(VENV)/bin/python -c "import torch" 2>/dev/null || $(VENV)/bin/pip install -q $(TORCH_PIN)
-	$(VENV)/bin/pip install -q ".[test,bench]"
+	$(VENV)/bin/pip install -q ".[test,bench,tensorboard,export]"
 	@cd / && env -u ENERGYACTION_CORE_DIR -u PYTHONPATH $(abspath $(VENV))/bin/python -c \
 	  "import energyaction, sys; p = energyaction.__file__; assert p.startswith(sys.prefix), p; print('energyaction', energyaction.__version__, 'in', sys.prefix)"
 

@@ -89,6 +89,7 @@ def _add_learning_commands(sub, experiment_defaults=None) -> None:
 
     from . import demo as demo_mod
     from . import experiment as experiment_mod
+    from . import export as export_mod
     from .eval import commands as eval_commands
     from .train import commands as train_commands
 
@@ -96,7 +97,8 @@ def _add_learning_commands(sub, experiment_defaults=None) -> None:
             ("demo", demo_mod, "main job: collect, pre-train, transfer to 3 bimanual tasks, evaluate, report"),
             ("train", train_commands, "one training stage (1: pre-train unimanual, 2: transfer)"),
             ("eval", eval_commands, "closed-loop evaluation of trained stage-2 models"),
-            ("experiment", experiment_mod, "paper-style study over tasks x demos x seeds (resumable, parallel)")):
+            ("experiment", experiment_mod, "paper-style study over tasks x demos x seeds (resumable, parallel)"),
+            ("export", export_mod, "demonstrations to another dataset format (LeRobot)")):
         doc = mod.__doc__ or ""
         p = sub.add_parser(name, help=help_text, description=doc.split("\n\n")[0],
                            epilog=doc.split("\n\n", 1)[1] if "\n\n" in doc else None,

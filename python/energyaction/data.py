@@ -13,6 +13,13 @@ Layout (docs/design.md §6, robomimic-like), format ``energyaction.demos`` versi
     /data/demo_<k>/history     (T, 3, 16) float64  last 3 executed keyposes, oldest first, padded
                                                     with the initial pose
     /data/demo_<k>/info/<key>  (T, ...)  optional per-step extras (executor report fields)
+    /data/demo_<k>/rewards     (T,) float64  robomimic: 1 at the last keyframe of a successful demo, else 0
+    /data/demo_<k>/dones       (T,) int64    robomimic: 1 at the last keyframe, else 0
+    /data                      attrs (robomimic): env_args JSON {"env_name": "energyaction/<task>-v0",
+                                   "type": 2 (robomimic's EnvType.GYM_TYPE), "env_kwargs": {...}}
+
+robomimic's tools read these files as they are (``data`` attrs ``total`` and ``env_args``, per
+demo ``num_samples``, ``actions``, ``rewards``, ``dones`` and the ``obs/<key>`` datasets).
 
 Files are written to a temporary file in the destination directory and renamed into place on
 ``close()``, so a reader never sees a half-written file under the final name.
@@ -34,10 +41,12 @@ ACTION_DIM = 16
 HISTORY_LEN = 3
 ARMS = ("left", "right", "both")
 ARM_CODES = {"left": 0, "right": 1, "both": 2}
+#: robomimic's EnvType.GYM_TYPE (robomimic.envs.env_base): env_args["type"] of these files.
+ROBOMIMIC_GYM_TYPE = 2
 
 __all__ = [
     "FORMAT_NAME", "FORMAT_VERSION", "ACTION_DIM", "HISTORY_LEN", "ARMS", "ARM_CODES",
-    "Episode", "DemoWriter", "DemoReader", "keypose_history", "keyframe_indices", "atomic_write",
+    "Episode", "DemoWriter", "DemoReader", "keypose_history", "keyframe_indices", "atomic_write", "robomimic_env_args",
     "atomic_write_text",
 ]
 
@@ -222,6 +231,17 @@ class Episode:
 
 # ----------------------------------------------------------------------------- writer
 
+def robomimic_env_args(tasks: List[str]) -> Dict:
+    """robomimic's ``env_args`` of a file holding demos of ``tasks``: the Gymnasium id of the task
+    (``gymnasium.make(env_name, **env_kwargs)`` rebuilds the environment; a file of several tasks
+    names them in ``env_kwargs["tasks"]``)."""
+    if len(tasks) == 1:
+        return {"env_name": f"energyaction/{tasks[0]}-v0", "type": ROBOMIMIC_GYM_TYPE,
+                "env_kwargs": {"obs_mode": "state", "action_mode": "keypose"}}
+    return {"env_name": "energyaction", "type": ROBOMIMIC_GYM_TYPE,
+            "env_kwargs": {"tasks": list(tasks), "obs_mode": "state", "action_mode": "keypose"}}
+
+
 _IMAGE_MIN_PIXELS = 32 * 32
 
 
@@ -267,6 +287,7 @@ class DemoWriter:
         self._data = self._file.create_group("data")
         self._count = 0
         self._total = 0
+        self._tasks: Dict[str, int] = {}
 
     def __len__(self) -> int:
         return self._count
@@ -286,6 +307,11 @@ class DemoWriter:
         g.attrs["num_samples"] = len(episode)
         g.create_dataset("actions", data=np.asarray(episode.actions, dtype=np.float64))
         g.create_dataset("history", data=np.asarray(episode.history, dtype=np.float64))
+        done = np.zeros(len(episode), dtype=np.int64)
+        done[-1] = 1
+        g.create_dataset("rewards", data=done.astype(np.float64) * float(bool(episode.success)))
+        g.create_dataset("dones", data=done)
+        self._tasks.setdefault(episode.task, len(self._tasks))
         for group_name, arrays in (("obs", episode.obs), ("info", episode.info)):
             if group_name == "info" and not arrays:
                 continue
@@ -307,6 +333,7 @@ class DemoWriter:
             return self.path
         self._data.attrs["num_demos"] = self._count
         self._data.attrs["total"] = self._total
+        self._data.attrs["env_args"] = json.dumps(robomimic_env_args(list(self._tasks)))
         self._file.flush()
         self._file.close()
         self._file = None
