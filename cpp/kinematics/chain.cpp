@@ -14,6 +14,7 @@
 #include <sstream>
 
 #include "common/types.hpp"
+#include "sim/urdf.hpp"
 
 namespace ea::kinematics {
 
@@ -34,8 +35,13 @@ class CapturingHandler : public console_bridge::OutputHandler {
       if (!messages.empty()) messages += "; ";
       messages += text;
     }
+    if (level >= console_bridge::CONSOLE_BRIDGE_LOG_ERROR) {
+      if (!errors.empty()) errors += "; ";
+      errors += text;
+    }
   }
   std::string messages;
+  std::string errors;
 };
 
 urdf::ModelInterfaceSharedPtr parse_urdf(const std::string& xml, const std::string& source) {
@@ -48,12 +54,14 @@ urdf::ModelInterfaceSharedPtr parse_urdf(const std::string& xml, const std::stri
     model = urdf::parseURDF(xml);
   } catch (const std::exception& e) {
     console_bridge::restorePreviousOutputHandler();
-    throw std::runtime_error(source + ": malformed URDF (" + e.what() + ")");
+    throw std::invalid_argument("urdf_path: " + source + ": malformed URDF (" + e.what() + ")");
   }
   console_bridge::restorePreviousOutputHandler();
-  if (!model) {
-    throw std::runtime_error(source + ": malformed URDF" +
-                             (handler.messages.empty() ? std::string() : " (" + handler.messages + ")"));
+  // urdfdom logs an error and drops the element for values it cannot parse: treat any error as fatal.
+  if (!model || !handler.errors.empty()) {
+    const std::string& why = handler.errors.empty() ? handler.messages : handler.errors;
+    throw std::invalid_argument("urdf_path: " + source + ": malformed URDF" +
+                                (why.empty() ? std::string() : " (" + why + ")"));
   }
   return model;
 }
@@ -97,6 +105,8 @@ Chain Chain::from_urdf(const std::string& path, const std::string& base_link, co
 
 Chain Chain::from_urdf_string(const std::string& xml, const std::string& base_link, const std::string& tip_link,
                               const std::string& source_name) {
+  // Same value checks (and the same std::invalid_argument) as the simulator's URDF loader.
+  ea::sim::validate_urdf_values(xml, source_name);
   const urdf::ModelInterfaceSharedPtr model = parse_urdf(xml, source_name);
   const auto base = model->getLink(base_link);
   if (!base) throw std::invalid_argument("base_link: " + source_name + " has no link named '" + base_link + "'");
@@ -116,7 +126,7 @@ Chain Chain::from_urdf_string(const std::string& xml, const std::string& base_li
     joints.push_back(parent_joint);
     link = model->getLink(parent_joint->parent_link_name);
     if (!link) {
-      throw std::runtime_error(source_name + ": joint '" + parent_joint->name + "' has unknown parent link '" +
+      throw std::invalid_argument("urdf_path: " + source_name + ": joint '" + parent_joint->name + "' has unknown parent link '" +
                                parent_joint->parent_link_name + "'");
     }
     links.push_back(link->name);
@@ -140,12 +150,12 @@ Chain Chain::from_urdf_string(const std::string& xml, const std::string& base_li
       case urdf::Joint::PRISMATIC: seg.type = JointType::Prismatic; break;
       case urdf::Joint::FIXED: seg.type = JointType::Fixed; break;
       default:
-        throw std::runtime_error(source_name + ": joint '" + j.name +
+        throw std::invalid_argument("urdf_path: " + source_name + ": joint '" + j.name +
                                  "' has an unsupported type (only revolute, continuous, prismatic, fixed)");
     }
     if (seg.type != JointType::Fixed) {
       Eigen::Vector3d axis(j.axis.x, j.axis.y, j.axis.z);
-      if (!(axis.norm() > 1e-12)) throw std::runtime_error(source_name + ": joint '" + j.name + "' has a zero axis");
+      if (!(axis.norm() > 1e-12)) throw std::invalid_argument("urdf_path: " + source_name + ": joint '" + j.name + "' has a zero axis");
       seg.axis = axis.normalized();
       seg.actuated_index = chain.num_joints();
       double lo = -kInf, hi = kInf, vel = 0.0, eff = 0.0;
@@ -157,10 +167,10 @@ Chain Chain::from_urdf_string(const std::string& xml, const std::string& base_li
           hi = j.limits->upper;
         }
       } else if (seg.type != JointType::Continuous) {
-        throw std::runtime_error(source_name + ": joint '" + j.name + "' has no <limit> element");
+        throw std::invalid_argument("urdf_path: " + source_name + ": joint '" + j.name + "' has no <limit> element");
       }
       if (!(lo <= hi)) {
-        throw std::runtime_error(source_name + ": joint '" + j.name + "' has lower limit > upper limit");
+        throw std::invalid_argument("urdf_path: " + source_name + ": joint '" + j.name + "' has lower limit > upper limit");
       }
       lower.push_back(lo);
       upper.push_back(hi);

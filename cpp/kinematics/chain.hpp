@@ -103,8 +103,9 @@ LinkDistance min_link_distance(const Chain& chain_a, const Eigen::VectorXd& q_a,
 class Chain {
  public:
   /// Parse `path` with urdfdom and extract the chain base_link -> tip_link. Throws
-  /// std::runtime_error (missing/unreadable file, malformed XML/URDF, unsupported joint type) or
-  /// std::invalid_argument (unknown link, tip not reachable from base); messages name the file.
+  /// std::runtime_error (missing/unreadable file) or std::invalid_argument (malformed XML/URDF,
+  /// non-finite or out-of-range numbers as in ea::sim::validate_urdf_values, unsupported joint type,
+  /// unknown link, tip not reachable from base); messages name the file.
   /// Default capsules come from the chain links' collision geometry (see capsules()).
   static Chain from_urdf(const std::string& path, const std::string& base_link, const std::string& tip_link);
   /// Same from a URDF document in memory; `source_name` is used in error messages.

@@ -128,8 +128,13 @@ class CaptureHandler : public console_bridge::OutputHandler {
       if (!messages.empty()) messages += "; ";
       messages += text;
     }
+    if (level >= console_bridge::CONSOLE_BRIDGE_LOG_ERROR) {
+      if (!errors.empty()) errors += "; ";
+      errors += text;
+    }
   }
   std::string messages;
+  std::string errors;  ///< urdfdom logs an error and silently drops the element (e.g. an unparsable <mass>)
 };
 
 std::mutex& parse_mutex() {
@@ -167,6 +172,134 @@ double contact_value(TiXmlElement* contact, const char* tag, double fallback, co
   if (!v || *end != '\0' || !std::isfinite(x) || x < 0)
     fail("urdf_path", file, "link '" + link + "': <contact><" + tag + " value=...> must be a finite number >= 0");
   return x;
+}
+
+
+// ------------------------------------------------------------------ raw numeric checks
+// urdfdom logs an unparsable number ("nan", "1e400") as an error and silently drops the element or
+// substitutes zeros, so every number that reaches Bullet is checked here, in the raw XML, first.
+
+/// Parses a whitespace-separated list of numbers; false when a token is not a number.
+bool parse_numbers(const char* text, std::vector<double>& out) {
+  out.clear();
+  if (!text) return false;
+  std::istringstream in(text);
+  std::string token;
+  while (in >> token) {
+    char* end = nullptr;
+    const double x = std::strtod(token.c_str(), &end);
+    if (end == token.c_str() || *end != '\0') return false;
+    out.push_back(x);
+  }
+  return true;
+}
+
+/// Checks `attribute` of `element` (named `where` in messages): `count` numbers, all finite, and
+/// > 0 (positive), >= 0 (non_negative) or != 0 (non_zero) when asked; absent is fine unless `required`.
+enum class Sign { Any, Positive, NonNegative, NonZero };
+void check_numbers(TiXmlElement* element, const char* attribute, size_t count, Sign sign, bool required,
+                   const std::string& where, const std::string& file, const std::string& link) {
+  const char* text = element->Attribute(attribute);
+  if (!text) {
+    if (required)
+      fail("urdf_path", file, "link '" + link + "': " + where + " lacks the attribute '" + attribute + "'");
+    return;
+  }
+  std::vector<double> v;
+  const bool parsed = parse_numbers(text, v);
+  bool ok = parsed && v.size() == count;
+  for (double x : v) {
+    ok = ok && std::isfinite(x);
+    if (sign == Sign::Positive) ok = ok && x > 0;
+    if (sign == Sign::NonNegative) ok = ok && x >= 0;
+    if (sign == Sign::NonZero) ok = ok && x != 0;
+  }
+  if (ok) return;
+  const char* what = sign == Sign::Positive ? "finite and > 0"
+                     : sign == Sign::NonNegative ? "finite and >= 0"
+                     : sign == Sign::NonZero ? "finite and non-zero" : "finite";
+  fail("urdf_path", file, "link '" + link + "': " + where + " " + attribute + "=\"" + text + "\": expected " +
+                              std::to_string(count) + (count == 1 ? " number, " : " numbers, ") + what);
+}
+
+void check_origin(TiXmlElement* parent, const std::string& where, const std::string& file, const std::string& link) {
+  if (TiXmlElement* o = parent->FirstChildElement("origin")) {
+    check_numbers(o, "xyz", 3, Sign::Any, false, where + "<origin>", file, link);
+    check_numbers(o, "rpy", 3, Sign::Any, false, where + "<origin>", file, link);
+  }
+}
+
+void check_link_numbers(TiXmlElement* link, const std::string& file) {
+  const char* name_attr = link->Attribute("name");
+  const std::string name = name_attr ? name_attr : "?";
+  if (TiXmlElement* in = link->FirstChildElement("inertial")) {
+    check_origin(in, "<inertial>", file, name);
+    TiXmlElement* mass = in->FirstChildElement("mass");
+    if (!mass) fail("urdf_path", file, "link '" + name + "': <inertial> without <mass>");
+    // mass 0 is URDF's massless link (same as no <inertial>); any other value must be > 0.
+    check_numbers(mass, "value", 1, Sign::NonNegative, true, "<inertial><mass>", file, name);
+    TiXmlElement* inertia = in->FirstChildElement("inertia");
+    if (!inertia) fail("urdf_path", file, "link '" + name + "': <inertial> without <inertia>");
+    for (const char* a : {"ixx", "iyy", "izz"})
+      check_numbers(inertia, a, 1, Sign::NonNegative, true, "<inertial><inertia>", file, name);
+    for (const char* a : {"ixy", "ixz", "iyz"})
+      check_numbers(inertia, a, 1, Sign::Any, true, "<inertial><inertia>", file, name);
+  }
+  for (const char* kind : {"collision", "visual"}) {
+    const std::string tag = std::string("<") + kind + ">";
+    for (TiXmlElement* el = link->FirstChildElement(kind); el; el = el->NextSiblingElement(kind)) {
+      check_origin(el, tag, file, name);
+      TiXmlElement* geom = el->FirstChildElement("geometry");
+      if (!geom) fail("urdf_path", file, "link '" + name + "': " + tag + " without <geometry>");
+      TiXmlElement* shape = geom->FirstChildElement();
+      if (!shape) fail("urdf_path", file, "link '" + name + "': " + tag + "<geometry> is empty");
+      const std::string type = shape->Value();
+      const std::string where = tag + "<" + type + ">";
+      if (type == "box") {
+        check_numbers(shape, "size", 3, Sign::Positive, true, where, file, name);
+      } else if (type == "sphere") {
+        check_numbers(shape, "radius", 1, Sign::Positive, true, where, file, name);
+      } else if (type == "cylinder" || type == "capsule") {
+        check_numbers(shape, "radius", 1, Sign::Positive, true, where, file, name);
+        // a capsule of length 0 is a sphere; a cylinder needs a length
+        check_numbers(shape, "length", 1, type == "capsule" ? Sign::NonNegative : Sign::Positive, true, where, file,
+                      name);
+      } else if (type == "mesh") {
+        check_numbers(shape, "scale", 3, Sign::NonZero, false, where, file, name);
+      } else {
+        fail("urdf_path", file, "link '" + name + "': " + tag + "<geometry> has unsupported shape <" + type +
+                                    "> (box, sphere, cylinder, capsule, mesh)");
+      }
+    }
+  }
+}
+
+void check_document_numbers(TiXmlElement* robot, const std::string& file) {
+  for (TiXmlElement* link = robot->FirstChildElement("link"); link; link = link->NextSiblingElement("link"))
+    check_link_numbers(link, file);
+  for (TiXmlElement* j = robot->FirstChildElement("joint"); j; j = j->NextSiblingElement("joint")) {
+    const char* jn = j->Attribute("name");
+    const std::string where = std::string("joint '") + (jn ? jn : "?") + "'";
+    auto check_joint = [&](TiXmlElement* e, const char* attribute, size_t count, const char* tag) {
+      const char* text = e->Attribute(attribute);
+      if (!text) return;
+      std::vector<double> v;
+      bool ok = parse_numbers(text, v) && v.size() == count;
+      for (double x : v) ok = ok && std::isfinite(x);
+      if (!ok)
+        fail("urdf_path", file, where + ": " + tag + " " + attribute + "=\"" + text + "\": expected " +
+                                    std::to_string(count) + (count == 1 ? " finite number" : " finite numbers"));
+    };
+    if (TiXmlElement* o = j->FirstChildElement("origin")) {
+      check_joint(o, "xyz", 3, "<origin>");
+      check_joint(o, "rpy", 3, "<origin>");
+    }
+    if (TiXmlElement* a = j->FirstChildElement("axis")) check_joint(a, "xyz", 3, "<axis>");
+    if (TiXmlElement* l = j->FirstChildElement("limit"))
+      for (const char* attr : {"lower", "upper", "effort", "velocity"}) check_joint(l, attr, 1, "<limit>");
+    if (TiXmlElement* d = j->FirstChildElement("dynamics"))
+      for (const char* attr : {"damping", "friction"}) check_joint(d, attr, 1, "<dynamics>");
+  }
 }
 
 // Scans the document: <contact> extensions, capsules (renamed to cylinders for urdfdom), joint order.
@@ -304,6 +437,19 @@ std::shared_ptr<const TriangleMesh> load_mesh(const std::string& mesh_path, cons
   return mesh;
 }
 
+void validate_urdf_values(const std::string& xml, const std::string& source_name) {
+  TiXmlDocument doc;
+  doc.Parse(xml.c_str());
+  if (doc.Error()) {
+    std::ostringstream os;
+    os << "malformed XML (line " << doc.ErrorRow() << ", column " << doc.ErrorCol() << "): " << doc.ErrorDesc();
+    fail("urdf_path", source_name, os.str());
+  }
+  TiXmlElement* robot = doc.RootElement();
+  if (!robot || std::string(robot->Value()) != "robot") fail("urdf_path", source_name, "root element is not <robot>");
+  check_document_numbers(robot, source_name);
+}
+
 int RobotModel::find_link(const std::string& link_name) const {
   for (size_t i = 0; i < links.size(); ++i)
     if (links[i].name == link_name) return static_cast<int>(i);
@@ -339,6 +485,7 @@ RobotModel parse_urdf_string(const std::string& xml, const std::string& base_dir
   }
   TiXmlElement* robot = doc.RootElement();
   if (!robot || std::string(robot->Value()) != "robot") fail("urdf_path", file, "root element is not <robot>");
+  check_document_numbers(robot, file);
 
   std::map<std::string, RawLinkInfo> raw;
   std::vector<std::string> joint_child_order;
@@ -347,7 +494,7 @@ RobotModel parse_urdf_string(const std::string& xml, const std::string& base_dir
   doc.Accept(&printer);
 
   urdf::ModelInterfaceSharedPtr urdf_model;
-  std::string messages;
+  std::string messages, errors;
   {
     std::lock_guard<std::mutex> lock(parse_mutex());
     CaptureHandler handler;
@@ -359,7 +506,9 @@ RobotModel parse_urdf_string(const std::string& xml, const std::string& base_dir
     }
     console_bridge::restorePreviousOutputHandler();
     messages = handler.messages;
+    errors = handler.errors;
   }
+  if (urdf_model && !errors.empty()) fail("urdf_path", file, "invalid URDF: " + errors);
   if (!urdf_model) fail("urdf_path", file, "invalid URDF: " + (messages.empty() ? std::string("parse failed") : messages));
   urdf::LinkConstSharedPtr root = urdf_model->getRoot();
   if (!root) fail("urdf_path", file, "invalid URDF: no root link");
@@ -429,6 +578,9 @@ RobotModel parse_urdf_string(const std::string& xml, const std::string& base_dir
       Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(lm.inertia);
       if (es.eigenvalues().minCoeff() < -1e-9 * std::max(1.0, es.eigenvalues().maxCoeff()))
         fail("urdf_path", file, "link '" + lm.name + "': inertia is not positive semi-definite");
+      if (lm.mass > 0 && !(es.eigenvalues().minCoeff() > 0))
+        fail("urdf_path", file, "link '" + lm.name + "': <inertial><inertia> must be positive definite "
+                                "(every principal moment > 0) when mass > 0");
     }
     const RawLinkInfo& info = raw[lm.name];
     lm.has_contact = info.has_contact;

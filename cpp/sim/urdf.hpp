@@ -97,11 +97,19 @@ struct RobotModel {
   int find_joint(const std::string& joint_name) const;
 };
 
+/// Checks every number of a URDF document that urdfdom would silently drop or zero when it does not
+/// parse ("nan", "inf", "1e400"): link <inertial> (mass finite >= 0, 0 = massless; inertia finite,
+/// moments >= 0), <collision>/<visual> geometry (box size, sphere radius, cylinder/capsule radius and
+/// cylinder length finite and > 0, capsule length >= 0; mesh scale finite non-zero), origins, joint axes, limits and dynamics.
+/// Throws std::invalid_argument("urdf_path: <source_name>: link '<name>': <element> <attribute>=...: expected ...").
+void validate_urdf_values(const std::string& xml, const std::string& source_name);
+
 /// Parses `urdf_path`. Relative and package:// mesh file names are resolved against the URDF's
 /// directory (package://pkg/x is looked up as <dir>/x, then <dir>/../x, ...). Throws
 /// std::invalid_argument("urdf_path: <file>: <problem>") for a missing file, malformed XML/URDF
 /// (urdfdom's message included), a non-tree structure, unsupported joints (floating, planar),
-/// negative masses or inertias, bad meshes, or bad <contact> values.
+/// non-finite, unparsable or out-of-range numbers (see validate_urdf_values; a link with mass > 0 needs a
+/// positive-definite inertia), bad meshes, bad <contact> values, or any element urdfdom reports and drops.
 RobotModel parse_urdf_file(const std::string& urdf_path);
 
 /// Same for a document in memory; meshes are resolved against `base_directory`, errors name `source_name`.

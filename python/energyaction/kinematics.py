@@ -115,8 +115,9 @@ class Chain:
     def from_urdf(cls, path: str, base_link: str, tip_link: str) -> "Chain":
         """Parse the URDF at ``path`` and extract the chain ``base_link`` -> ``tip_link``.
 
-        Raises FileNotFoundError (missing file), RuntimeError (malformed URDF, unsupported joint) or
-        ValueError (unknown link, tip not reachable from base); messages name the file.
+        Raises FileNotFoundError (missing file) or ValueError (malformed URDF, non-finite or
+        non-positive inertial/geometry values, unsupported joint, unknown link, tip not reachable from
+        base; the same checks and messages as :meth:`energyaction.sim.Scene.load_urdf`); messages name the file.
         """
         import os
 

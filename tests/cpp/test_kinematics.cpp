@@ -200,7 +200,7 @@ TEST(Kinematics, ParseErrorsNameFileAndProblem) {
   EXPECT_THROW(Chain::from_urdf("/nonexistent/robot.urdf", "a", "b"), std::runtime_error);
   expect_error([] { Chain::from_urdf_string("<robot name='x'><link name='a'>", "a", "a", "bad.urdf"); },
                {"bad.urdf", "malformed"});
-  EXPECT_THROW(Chain::from_urdf_string("<robot name='x'><link name='a'>", "a", "a", "bad.urdf"), std::runtime_error);
+  EXPECT_THROW(Chain::from_urdf_string("<robot name='x'><link name='a'>", "a", "a", "bad.urdf"), std::invalid_argument);
   expect_error([] { Chain::from_urdf_string("not xml at all", "a", "a", "junk.urdf"); }, {"junk.urdf", "malformed"});
   expect_error([] { Chain::from_urdf_string(kTestUrdf, "nope", "e", "t.urdf"); }, {"base_link", "t.urdf", "'nope'"});
   EXPECT_THROW(Chain::from_urdf_string(kTestUrdf, "nope", "e", "t.urdf"), std::invalid_argument);
@@ -211,6 +211,28 @@ TEST(Kinematics, ParseErrorsNameFileAndProblem) {
   const std::string floating = R"(<robot name="f"><link name="a"/><link name="b"/>
     <joint name="jf" type="floating"><parent link="a"/><child link="b"/></joint></robot>)";
   expect_error([&] { Chain::from_urdf_string(floating, "a", "b", "f.urdf"); }, {"f.urdf", "jf", "unsupported"});
+}
+
+// Regression (issue 11): the chain used to accept a URDF the simulator rejects (urdfdom drops bad
+// numbers) and raised std::runtime_error for malformed files; both are std::invalid_argument now.
+TEST(Kinematics, BadUrdfValuesAreInvalidArgumentLikeTheSimulator) {
+  const std::string bad_mass = R"(<robot name="r"><link name="a"/><link name="b"><inertial><mass value="nan"/>
+    <inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>
+    <joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>)";
+  EXPECT_THROW(Chain::from_urdf_string(bad_mass, "a", "b", "m.urdf"), std::invalid_argument);
+  try {
+    Chain::from_urdf_string(bad_mass, "a", "b", "m.urdf");
+  } catch (const std::invalid_argument& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("m.urdf"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("link 'b'"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("mass"), std::string::npos) << msg;
+  }
+  const std::string bad_box = R"(<robot name="r"><link name="a"><collision><geometry><box size="-1 0 nan"/>
+    </geometry></collision></link></robot>)";
+  EXPECT_THROW(Chain::from_urdf_string(bad_box, "a", "a", "b.urdf"), std::invalid_argument);
+  EXPECT_THROW(Chain::from_urdf_string("not xml at all", "a", "a", "junk.urdf"), std::invalid_argument);
 }
 
 TEST(Kinematics, ArgumentValidation) {

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <functional>
@@ -134,6 +135,52 @@ TEST(SimUrdf, ErrorsNameTheFileAndTheProblem) {
   msg = error_of([&] { s.load_urdf(kTest + "malformed.urdf"); });
   EXPECT_NE(msg.find("malformed.urdf"), std::string::npos) << msg;
   EXPECT_EQ(s.num_bodies(), 0);
+}
+
+// Regression (issue 11): urdfdom silently drops or zeroes numbers it cannot parse ("nan" mass was
+// accepted and Scene::step then crashed; a box "-1 0 nan" vanished). Each is an error naming the link
+// and the attribute, through the parser, the scene and the kinematic chain alike.
+TEST(SimUrdf, NonFiniteOrNonPositiveValuesAreErrorsNamingLinkAndAttribute) {
+  auto doc = [](const std::string& mass, const std::string& ixx, const std::string& geometry) {
+    return "<robot name='r'><link name='base'/><link name='arm'><inertial><mass value='" + mass +
+           "'/><inertia ixx='" + ixx + "' ixy='0' ixz='0' iyy='1e-3' iyz='0' izz='1e-3'/></inertial>"
+           "<collision><geometry>" + geometry + "</geometry></collision></link>"
+           "<joint name='j' type='revolute'><parent link='base'/><child link='arm'/><axis xyz='0 0 1'/>"
+           "<limit lower='-1' upper='1' effort='1' velocity='1'/></joint></robot>";
+  };
+  const std::string box = "<box size='0.1 0.1 0.1'/>";
+  EXPECT_NO_THROW(parse_urdf_string(doc("1", "1e-3", box), "/tmp", "ok.urdf"));
+  struct Case { std::string xml, fragment; };
+  const std::vector<Case> cases = {
+      {doc("nan", "1e-3", box), "mass"},       {doc("inf", "1e-3", box), "mass"},
+      {doc("-1", "1e-3", box), "mass"},        {doc("1e400", "1e-3", box), "mass"},
+      {doc("1", "nan", box), "ixx"},           {doc("1", "-1", box), "ixx"},
+      {doc("1", "0", box), "positive definite"},
+      {doc("1", "1e-3", "<box size='-1 0 nan'/>"), "size"},
+      {doc("1", "1e-3", "<box size='-1 0.1 0.1'/>"), "size"},
+      {doc("1", "1e-3", "<box size='0.1 0.1'/>"), "size"},
+      {doc("1", "1e-3", "<sphere radius='nan'/>"), "radius"},
+      {doc("1", "1e-3", "<sphere radius='0'/>"), "radius"},
+      {doc("1", "1e-3", "<cylinder radius='0.1' length='nan'/>"), "length"},
+      {doc("1", "1e-3", "<cylinder radius='0.1' length='0'/>"), "length"},
+      {doc("1", "1e-3", "<capsule radius='-0.1' length='0.1'/>"), "radius"},
+  };
+  for (const Case& c : cases) {
+    const std::string msg = error_of([&] { parse_urdf_string(c.xml, "/tmp", "bad.urdf"); });
+    EXPECT_NE(msg.find("bad.urdf"), std::string::npos) << c.xml << "\n-> " << msg;
+    EXPECT_NE(msg.find("link 'arm'"), std::string::npos) << c.xml << "\n-> " << msg;
+    EXPECT_NE(msg.find(c.fragment), std::string::npos) << c.xml << "\n-> " << msg;
+    // the same std::invalid_argument through the Bullet scene (which used to crash in step())
+    const std::string path = "/tmp/ea_bad_urdf_" + std::to_string(::getpid()) + ".urdf";
+    { std::ofstream(path) << c.xml; }
+    Scene s;
+    const std::string scene_msg = error_of([&] { s.load_urdf(path); });
+    EXPECT_NE(scene_msg.find(c.fragment), std::string::npos) << scene_msg;
+    EXPECT_EQ(s.num_bodies(), 0);
+    std::remove(path.c_str());
+  }
+  // a massless link (mass 0, zero inertia) stays allowed, as no <inertial> at all
+  EXPECT_NO_THROW(parse_urdf_string(doc("0", "0", box), "/tmp", "massless.urdf"));
 }
 
 TEST(SimUrdf, LoadsOBJAndSTLMeshes) {

@@ -216,7 +216,7 @@ def test_urdf_errors(tmp_path):
         K.Chain.from_urdf(str(tmp_path / "missing.urdf"), "a", "b")
     bad = tmp_path / "bad.urdf"
     bad.write_text("<robot name='x'><link name='a'>")
-    with pytest.raises(RuntimeError, match=r"bad\.urdf.*malformed"):
+    with pytest.raises(ValueError, match=r"bad\.urdf.*malformed"):
         K.Chain.from_urdf(str(bad), "a", "a")
     path = assets.path("robots/panda.urdf")
     with pytest.raises(ValueError, match=r"base_link.*panda\.urdf.*'panda_link9'"):
