@@ -11,7 +11,7 @@ SYS_PKGS  := cmake g++ make pkg-config libbullet-dev liburdfdom-dev libeigen3-de
              libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri libgtest-dev libtinyxml-dev ccache
 TORCH_PIN ?= torch==2.13.0
 
-.PHONY: all sysdeps pydeps install demo test test-cpp test-python bench clean
+.PHONY: all sysdeps pydeps install demo test test-cpp test-python test-fuzz bench clean
 
 all: install
 
@@ -25,7 +25,7 @@ sysdeps:
 pydeps:
 	@$(PYTHON) -c "import torch" 2>/dev/null || $(PIP) install -q $(TORCH_PIN)
 	@$(PIP) install -q "scikit-build-core>=0.9" "pybind11>=2.12" "numpy>=1.23" "matplotlib>=3.6" \
-	  "h5py>=3.8" "gymnasium>=0.29" "tqdm>=4.60" "pytest>=7" "scipy>=1.10" "pybullet>=3.2"
+	  "h5py>=3.8" "gymnasium>=0.29" "tqdm>=4.60" "pytest>=7" "scipy>=1.10" "pybullet>=3.2" "hypothesis>=6.80"
 
 # --no-build-isolation reuses the cached CMake build dir (build/<wheel_tag>) between installs.
 install: sysdeps pydeps
@@ -44,7 +44,12 @@ test-cpp: sysdeps pydeps
 test-python: install
 	cd tests/python && $(PYTHON) -m pytest -q -rs --durations=15 .
 
-test: test-cpp test-python
+# Fuzz tier (hypothesis over the bindings and file readers, one subprocess per target; ~2 min).
+FUZZ_EXAMPLES ?= 60
+test-fuzz: install
+	cd tests/fuzz && FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(PYTHON) -m pytest -q -rs --durations=10 test_fuzz.py
+
+test: test-cpp test-python test-fuzz
 
 bench: install
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PYTHON) $$b || exit 1; done

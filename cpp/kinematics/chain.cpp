@@ -375,6 +375,7 @@ Eigen::Matrix3Xd Chain::point_jacobian(const ChainState& state, int link_index,
           "expected 0 <= link_index < " + std::to_string(link_names_.size()) + ", got " + std::to_string(link_index));
   require(state.joint_axes.cols() == num_joints() && state.link_poses.size() == link_names_.size(), "state",
           "was not computed by this chain");
+  require_finite(point_world, "point_world");
   const int n = num_joints();
   Eigen::Matrix3Xd j = Eigen::Matrix3Xd::Zero(3, n);
   for (int k = 0; k < n && joint_child_link_[k] <= link_index; ++k) {

@@ -35,6 +35,11 @@ struct RendererOptions {
   static RendererOptions from_environment();
 };
 
+/// Cap on an image side (pixels) in every render call: a 4096x4096 camera already needs 256 MB of
+/// framebuffer (RGBA8 + float depth + int segmentation + depth buffer). Larger requests throw
+/// std::invalid_argument naming cameras[i].intrinsics and the cap.
+inline constexpr int kMaxImageSize = 4096;
+
 /// What the renderer runs on.
 struct RendererInfo {
   std::string platform;     ///< "device" or "surfaceless"
@@ -88,7 +93,9 @@ class Renderer {
   const RendererInfo& info() const;
 
   /// Renders `instances` from every camera into `targets` (one per camera, buffers sized by that
-  /// camera's intrinsics). Throws std::invalid_argument naming instances[i] / cameras[i] on bad input.
+  /// camera's intrinsics). Throws std::invalid_argument naming instances[i] / cameras[i] on bad input
+  /// (images larger than kMaxImageSize per side included), std::runtime_error when OpenGL fails (e.g.
+  /// out of memory); after a failure the renderer is reset and later calls work.
   void render_into(const std::vector<VisualInstance>& instances, const std::vector<Camera>& cameras,
                    const std::vector<ImageTargets>& targets);
   /// Allocating convenience over render_into.

@@ -9,6 +9,7 @@
 #include <cstring>
 #include <cmath>
 #include <map>
+#include <set>
 #include <tuple>
 #include <mutex>
 #include <sstream>
@@ -112,7 +113,7 @@ bool has_extension(const char* list, const std::string& name) {
 
 // ------------------------------------------------------------------------------------------ EGL displays
 /// eglInitialize/eglTerminate are not reference counted: displays are shared by all renderers of the
-/// process and terminated when the last one is destroyed.
+/// process, initialised on first use and kept for the process lifetime (see release()).
 class DisplayRegistry {
  public:
   static DisplayRegistry& instance() {
@@ -123,13 +124,14 @@ class DisplayRegistry {
   bool acquire(EGLDisplay display, EGLint* error) {
     std::lock_guard<std::mutex> lock(mutex_);
     int& count = counts_[display];
-    if (count == 0) {
+    if (initialised_.count(display) == 0) {
       EGLint major = 0, minor = 0;
       if (!eglInitialize(display, &major, &minor)) {
         *error = eglGetError();
         counts_.erase(display);
         return false;
       }
+      initialised_.insert(display);
     }
     ++count;
     return true;
@@ -138,15 +140,15 @@ class DisplayRegistry {
     std::lock_guard<std::mutex> lock(mutex_);
     auto it = counts_.find(display);
     if (it == counts_.end()) return;
-    if (--it->second == 0) {
-      eglTerminate(display);
-      counts_.erase(it);
-    }
+    // Kept initialised at count 0: Mesa leaks ~9 KB per eglInitialize/eglTerminate cycle, so
+    // create/destroy loops of renderers would grow without bound. The next renderer reuses it.
+    if (it->second > 0) --it->second;
   }
 
  private:
   std::mutex mutex_;
   std::map<EGLDisplay, int> counts_;
+  std::set<EGLDisplay> initialised_;  ///< displays eglInitialize'd once for the process lifetime
 };
 
 // ------------------------------------------------------------------------------------------ shaders
@@ -525,28 +527,54 @@ struct Renderer::Impl {
     gl.DeleteProgram(program);
   }
 
-  void ensure_framebuffer(int width, int height) {
-    if (width <= fb_width && height <= fb_height) return;
-    fb_width = std::max(width, fb_width);
-    fb_height = std::max(height, fb_height);
+  /// Discards pending OpenGL error flags (they are sticky: one failure would fail every later check).
+  void clear_gl_errors() {
+    for (int i = 0; i < 16 && gl.GetError() != GL_NO_ERROR; ++i) {
+    }
+  }
+
+  void allocate_framebuffer(int width, int height) {
     const GLenum formats[4] = {GL_RGBA8, GL_R32F, GL_R32I, GL_DEPTH_COMPONENT32F};
     gl.BindFramebuffer(GL_FRAMEBUFFER, framebuffer);
     for (int i = 0; i < 4; ++i) {
       gl.BindRenderbuffer(GL_RENDERBUFFER, renderbuffers[i]);
-      gl.RenderbufferStorage(GL_RENDERBUFFER, formats[i], fb_width, fb_height);
+      gl.RenderbufferStorage(GL_RENDERBUFFER, formats[i], width, height);
       gl.FramebufferRenderbuffer(GL_FRAMEBUFFER, i < 3 ? GLenum(GL_COLOR_ATTACHMENT0 + i) : GLenum(GL_DEPTH_ATTACHMENT),
                                  GL_RENDERBUFFER, renderbuffers[i]);
     }
+  }
+
+  /// Grows the framebuffer to at least width x height. On failure (incomplete, out of memory) the
+  /// framebuffer is released (size 0 x 0, reallocated by the next call) and std::runtime_error thrown,
+  /// so one failed render never poisons later ones.
+  void ensure_framebuffer(int width, int height) {
+    if (width <= fb_width && height <= fb_height) return;
+    const int new_width = std::max(width, fb_width), new_height = std::max(height, fb_height);
+    clear_gl_errors();
+    allocate_framebuffer(new_width, new_height);
     const GLenum status = gl.CheckFramebufferStatus(GL_FRAMEBUFFER);
-    if (status != GL_FRAMEBUFFER_COMPLETE) {
+    const GLenum error = gl.GetError();
+    if (status != GL_FRAMEBUFFER_COMPLETE || error != GL_NO_ERROR) {
+      reset_framebuffer();
       std::ostringstream os;
-      os << "energyaction cameras: framebuffer " << fb_width << "x" << fb_height << " incomplete (0x" << std::hex
-         << status << ")";
+      os << "energyaction cameras: framebuffer " << new_width << "x" << new_height << " could not be allocated ("
+         << (status != GL_FRAMEBUFFER_COMPLETE ? "incomplete, status 0x" : "OpenGL error 0x") << std::hex
+         << (status != GL_FRAMEBUFFER_COMPLETE ? status : error) << "); the renderer stays usable for smaller images";
       throw std::runtime_error(os.str());
     }
+    fb_width = new_width;
+    fb_height = new_height;
     const GLenum draw_buffers[3] = {GL_COLOR_ATTACHMENT0, GL_COLOR_ATTACHMENT1, GL_COLOR_ATTACHMENT2};
     gl.DrawBuffers(3, draw_buffers);
     check_gl("framebuffer allocation");
+  }
+
+  /// Frees the framebuffer storage and clears GL error flags (after any failed render).
+  void reset_framebuffer() {
+    clear_gl_errors();
+    allocate_framebuffer(0, 0);
+    fb_width = fb_height = 0;
+    clear_gl_errors();
   }
 
   // -------------------------------------------------------------------------------- per call
@@ -749,6 +777,9 @@ struct Renderer::Impl {
     const int max_size = info.max_framebuffer_size;
     for (std::size_t i = 0; i < cameras.size(); ++i) {
       const Intrinsics& k = cameras[i].intrinsics;
+      require(k.width <= kMaxImageSize && k.height <= kMaxImageSize, "cameras[" + std::to_string(i) + "].intrinsics",
+              "image " + std::to_string(k.width) + "x" + std::to_string(k.height) + " exceeds the cap of " +
+                  std::to_string(kMaxImageSize) + " pixels per side (kMaxImageSize)");
       require(k.width <= max_size && k.height <= max_size, "cameras[" + std::to_string(i) + "].intrinsics",
               "image " + std::to_string(k.width) + "x" + std::to_string(k.height) + " exceeds the largest framebuffer (" +
                   std::to_string(max_size) + ")");
@@ -762,6 +793,17 @@ struct Renderer::Impl {
       ~Released() { impl->release_current(); }
     } released{this};
     ++call;
+    clear_gl_errors();  // never let an earlier failure's sticky error flag fail this call
+    try {
+      render_locked(instances, cameras, targets, max_size);
+    } catch (...) {
+      reset_framebuffer();  // the next call starts from a clean framebuffer and no pending errors
+      throw;
+    }
+  }
+
+  void render_locked(const std::vector<VisualInstance>& instances, const std::vector<Camera>& cameras,
+                     const std::vector<ImageTargets>& targets, int max_size) {
     gl.UseProgram(program);
     gl.BindVertexArray(vao);
     prepare_instances(instances);

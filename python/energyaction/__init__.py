@@ -12,5 +12,6 @@ if _os.environ.get("ENERGYACTION_CORE_DIR"):
     __path__.insert(0, _os.environ["ENERGYACTION_CORE_DIR"])  # noqa: F821
 
 from . import _core  # noqa: E402
+from .errors import FileFormatError, IntegrityWarning  # noqa: E402,F401
 
 with_egl = bool(_core.with_egl)

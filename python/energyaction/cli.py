@@ -79,14 +79,30 @@ def _add_learning_commands(sub) -> None:
         p.set_defaults(func=mod.run)
 
 
+def _error_line(exc: BaseException) -> str:
+    """One line for the CLI error contract (README "Errors"): the message, flattened."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if isinstance(exc, (ValueError, OSError)) else f"{type(exc).__name__}: {text}"
+
+
 def main(argv: Optional[List[str]] = None) -> int:
-    """Entry point; returns the exit status."""
+    """Entry point; returns the exit status. Errors (README "Errors") are one
+    ``energyaction <command>: error: ...`` line on stderr, never a traceback: exit status 2 for
+    bad arguments and bad files (ValueError), 1 for I/O failures (OSError) and anything else
+    (``ENERGYACTION_TRACEBACK=1`` re-raises for debugging)."""
+    import os
+
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except ValueError as exc:
-        print(f"energyaction {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+    except KeyboardInterrupt:
+        print(f"energyaction {args.command}: error: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # the error contract: one line, no traceback
+        if os.environ.get("ENERGYACTION_TRACEBACK"):
+            raise
+        print(f"energyaction {args.command}: error: {_error_line(exc)}", file=sys.stderr)
+        return 2 if isinstance(exc, ValueError) else 1
 
 
 if __name__ == "__main__":

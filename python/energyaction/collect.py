@@ -29,6 +29,7 @@ from typing import Dict, List, Optional, Sequence
 import numpy as np
 
 from .data import DemoReader, DemoWriter, Episode, atomic_write_text
+from .errors import FileFormatError
 from .tasks.scene_task import CAMERAS
 
 __all__ = ["CAMERAS", "episode_seed", "record_episode", "collect", "CollectResult", "add_arguments", "main"]
@@ -144,7 +145,8 @@ def collect(task: str, episodes: int, seed: int, out: str, *, cameras: Sequence[
             with open(os.path.join(parts, "run.json")) as f:
                 previous = json.load(f)
         except (OSError, ValueError) as e:
-            raise ValueError(f"{parts}: unreadable resume checkpoint ({e}); delete the directory to start over") from None
+            raise FileFormatError(f"{os.path.join(parts, 'run.json')}: unreadable resume checkpoint ({e}); "
+                                  f"delete {parts} to start over") from None
         if previous != config:
             diff = {k: (previous.get(k), v) for k, v in config.items() if previous.get(k) != v}
             raise ValueError(f"{parts}: belongs to a different run (differences as (checkpoint, now): {diff}); "
@@ -156,8 +158,14 @@ def collect(task: str, episodes: int, seed: int, out: str, *, cameras: Sequence[
     attempts_path = os.path.join(parts, "attempts.json")
     attempts: Dict[int, Dict] = {}
     if os.path.exists(attempts_path):
-        with open(attempts_path) as f:
-            attempts = {int(k): v for k, v in json.load(f).items()}
+        try:
+            with open(attempts_path) as f:
+                attempts = {int(k): dict(v) for k, v in json.load(f).items()}
+            if not all(isinstance(v.get("success"), bool) for v in attempts.values()):
+                raise ValueError("an entry lacks a boolean 'success'")
+        except (ValueError, TypeError, AttributeError) as e:
+            raise FileFormatError(f"{attempts_path}: unreadable resume checkpoint ({e}); delete {parts} to "
+                                  f"start over") from None
     # An episode file written just before an interruption that hit before the checkpoint update.
     for name in os.listdir(parts):
         if name.startswith("episode_") and name.endswith(".h5"):
@@ -274,8 +282,8 @@ def run_from_args(args: argparse.Namespace) -> int:
         result = collect(args.task, args.episodes, args.seed, args.out, cameras=args.cameras,
                          image_size=args.image_size, arm=args.arm, variation=args.variation,
                          max_attempts=args.max_attempts, overwrite=args.overwrite, progress=not args.no_progress)
-    except (RuntimeError, FileExistsError) as error:
-        print(f"energyaction collect: error: {error}", file=sys.stderr)
+    except (RuntimeError, OSError) as error:  # FileExistsError, disk full, read-only folder: one line
+        print(f"energyaction collect: error: {' '.join(str(error).split())}", file=sys.stderr)
         return 1
     print(f"{args.task}: kept {result.episodes} demos of {result.attempts} attempts "
           f"(expert success rate {result.success_rate:.1%}); {result.episodes_per_minute:.1f} episodes/min "

@@ -14,22 +14,36 @@ Layout (DESIGN §6, robomimic-like), format ``energyaction.demos`` version :data
                                                     with the initial pose
     /data/demo_<k>/info/<key>  (T, ...)  optional per-step extras (executor report fields)
 
-Files are written to a temporary file in the destination directory and renamed into place on
-``close()``, so a reader never sees a half-written file under the final name.
+Integrity (format version 2): every dataset is stored with HDF5's fletcher32 checksum filter and a
+``sha256`` attribute (dtype, shape and bytes); the file attribute ``content_sha256`` hashes every
+file and demo attribute with every dataset's ``sha256``. :class:`DemoReader` checks the file hash
+on open and each dataset's hash when it reads it, and rejects non-numeric, non-finite actions,
+histories and observations (:class:`energyaction.FileFormatError` naming the file). Version-1 files
+(earlier releases, no hashes) are still read; an :class:`energyaction.IntegrityWarning` says they
+could not be verified.
+
+The file is assembled in memory (HDF5 core driver) and written on ``close()`` in one atomic write
+(temporary file in the destination directory, fsync, rename), so a reader never sees a half-written
+file and a full disk or read-only directory is a clean ``OSError`` naming the path with nothing left
+behind (HDF5 itself crashes on a failed write). Memory use is the size of the (compressed) file.
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import tempfile
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Dict, Iterable, Iterator, List, Mapping, Optional
 
 import numpy as np
 
+from .errors import FileFormatError, IntegrityWarning
+
 FORMAT_NAME = "energyaction.demos"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  #: 2: fletcher32 + sha256 content hashes; 1 (no hashes) is still read
 ACTION_DIM = 16
 HISTORY_LEN = 3
 ARMS = ("left", "right", "both")
@@ -38,7 +52,7 @@ ARM_CODES = {"left": 0, "right": 1, "both": 2}
 __all__ = [
     "FORMAT_NAME", "FORMAT_VERSION", "ACTION_DIM", "HISTORY_LEN", "ARMS", "ARM_CODES",
     "Episode", "DemoWriter", "DemoReader", "keypose_history", "keyframe_indices", "atomic_write",
-    "atomic_write_text",
+    "atomic_write_text", "read_json",
 ]
 
 
@@ -61,20 +75,40 @@ def atomic_write(path, data) -> Path:
     (parent folders created), fsynced, then renamed over ``path``; a crash leaves the old file or
     the new one, never a partial one. New files get the umask's permissions. Returns the path."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as e:
+        raise OSError(e.errno, e.strerror or str(e), str(path)) from None
     try:
         os.chmod(tmp, _default_mode())
         with os.fdopen(fd, "wb") as f:
-            f.write(data.encode() if isinstance(data, str) else bytes(data))
+            f.write(data.encode() if isinstance(data, str) else
+                    data if isinstance(data, (bytes, bytearray, memoryview)) else bytes(data))
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as e:
         if os.path.exists(tmp):
             os.unlink(tmp)
+        if isinstance(e, OSError):  # disk full, quota, I/O error: name the destination
+            raise OSError(e.errno, e.strerror or str(e), str(path)) from None
         raise
     return path
+
+
+def read_json(path):
+    """Parse the JSON file ``path``; a truncated or invalid file is a FileFormatError naming it
+    (OSError naming the path when it cannot be read)."""
+    try:
+        with open(path, "rb") as f:
+            text = f.read()
+    except OSError as e:
+        raise OSError(e.errno, e.strerror or str(e), os.fspath(path)) from None
+    try:
+        return json.loads(text)
+    except ValueError as e:  # JSONDecodeError, UnicodeDecodeError
+        raise FileFormatError(f"{os.fspath(path)}: not valid JSON (truncated or corrupt: {e})") from None
 
 
 def atomic_write_text(path: str, text: str) -> None:
@@ -229,12 +263,57 @@ def _is_image(value: np.ndarray) -> bool:
     return value.ndim >= 3 and value.shape[1] * value.shape[2] >= _IMAGE_MIN_PIXELS
 
 
+def _array_sha256(value: np.ndarray) -> str:
+    """sha256 of an array's dtype, shape and C-order bytes."""
+    a = np.ascontiguousarray(value)
+    h = hashlib.sha256(f"{a.dtype.str}|{a.shape}|".encode())
+    h.update(memoryview(a).cast("B") if a.size else b"")
+    return h.hexdigest()
+
+
+def _attr_token(value) -> str:
+    """Canonical text of an HDF5 attribute value as h5py reads it back."""
+    if isinstance(value, bytes):
+        value = value.decode("utf-8", "replace")
+    if isinstance(value, np.ndarray):
+        return f"array:{_array_sha256(value)}"
+    if isinstance(value, np.generic):
+        value = value.item()
+    return f"{type(value).__name__}:{value!r}"
+
+
+def _content_sha256(f) -> str:
+    """File-level hash: file attributes, then per demo (index order) its attributes and the
+    ``sha256`` attribute of every dataset (sorted paths). Reads metadata only."""
+    h = hashlib.sha256(b"energyaction.demos content v2\n")
+    for key in sorted(f.attrs.keys()):
+        if key != "content_sha256":
+            h.update(f"/@{key}={_attr_token(f.attrs[key])}\n".encode())
+    data = f["data"]
+    for key in sorted(data.attrs.keys()):
+        h.update(f"/data@{key}={_attr_token(data.attrs[key])}\n".encode())
+    n = int(data.attrs.get("num_demos", 0))
+    for k in range(n):
+        g = data[f"demo_{k}"]
+        for key in sorted(g.attrs.keys()):
+            h.update(f"demo_{k}@{key}={_attr_token(g.attrs[key])}\n".encode())
+        paths: List[str] = []
+        g.visit(paths.append)
+        for name in sorted(paths):
+            obj = g[name]
+            if isinstance(obj, _h5py().Dataset):
+                h.update(f"demo_{k}/{name}#{_attr_token(obj.attrs.get('sha256', ''))}\n".encode())
+    return h.hexdigest()
+
+
 class DemoWriter:
     """Write demonstrations to an HDF5 file atomically.
 
-    Episodes go to a temporary file next to ``path``; :meth:`close` renames it to ``path``.
-    Leaving a ``with`` block through an exception (or calling :meth:`abort`) deletes the
-    temporary file and leaves ``path`` untouched.
+    Episodes are assembled in memory; :meth:`close` writes the file to ``path`` in one atomic write
+    (an ``OSError`` naming ``path`` on a full disk or read-only folder, nothing left behind).
+    Leaving a ``with`` block through an exception (or calling :meth:`abort`) discards everything
+    and leaves ``path`` untouched. Every dataset gets fletcher32 and a ``sha256`` attribute; the
+    file gets ``content_sha256`` (module docstring).
 
     Args:
         path: destination ``.h5`` file.
@@ -243,21 +322,25 @@ class DemoWriter:
         compression: h5py filter for image observations (``"gzip"``, ``"lzf"`` or None).
     """
 
+    _serial = 0
+
     def __init__(self, path: str, *, overwrite: bool = False, attrs: Optional[Mapping] = None,
                  compression: Optional[str] = "gzip"):
         h5py = _h5py()
         self.path = os.fspath(path)
+        self._file = None
         if os.path.exists(self.path) and not overwrite:
             raise FileExistsError(f"path: {self.path} exists (pass overwrite=True to replace it)")
         directory = os.path.dirname(os.path.abspath(self.path))
         if not os.path.isdir(directory):
             raise FileNotFoundError(f"path: directory {directory} does not exist")
-        fd, self._tmp = tempfile.mkstemp(prefix=".tmp-" + os.path.basename(self.path) + "-", suffix=".h5",
-                                         dir=directory)
-        os.close(fd)
-        os.chmod(self._tmp, _default_mode())
+        if not os.access(directory, os.W_OK | os.X_OK):
+            raise PermissionError(13, f"directory {directory} is not writable", self.path)
         self._compression = compression
-        self._file = h5py.File(self._tmp, "w")
+        DemoWriter._serial += 1
+        # In-memory file (nothing touches the disk before close); the name only identifies it.
+        self._file = h5py.File(f"{self.path}.{os.getpid()}.{DemoWriter._serial}.inmemory", "w", driver="core",
+                               backing_store=False)
         self._file.attrs["format"] = FORMAT_NAME
         self._file.attrs["format_version"] = FORMAT_VERSION
         from . import __version__
@@ -270,6 +353,15 @@ class DemoWriter:
 
     def __len__(self) -> int:
         return self._count
+
+    def _dataset(self, group, key: str, value: np.ndarray, image: bool = False) -> None:
+        kwargs = dict(fletcher32=True)
+        if value.ndim == 0 or value.size == 0:
+            kwargs = {}  # filters need a chunked, non-empty dataset
+        elif image:
+            kwargs.update(compression=self._compression, chunks=(1,) + value.shape[1:], shuffle=True)
+        ds = group.create_dataset(key, data=value, **kwargs)
+        ds.attrs["sha256"] = _array_sha256(value)
 
     def add(self, episode: Episode) -> int:
         """Append one episode (validated); returns its index k (group ``data/demo_k``)."""
@@ -284,42 +376,42 @@ class DemoWriter:
         g.attrs["instruction"] = episode.instruction
         g.attrs["success"] = bool(episode.success)
         g.attrs["num_samples"] = len(episode)
-        g.create_dataset("actions", data=np.asarray(episode.actions, dtype=np.float64))
-        g.create_dataset("history", data=np.asarray(episode.history, dtype=np.float64))
+        self._dataset(g, "actions", np.asarray(episode.actions, dtype=np.float64))
+        self._dataset(g, "history", np.asarray(episode.history, dtype=np.float64))
         for group_name, arrays in (("obs", episode.obs), ("info", episode.info)):
             if group_name == "info" and not arrays:
                 continue
             sub = g.create_group(group_name)
             for key in sorted(arrays):
                 value = np.asarray(arrays[key])
-                if self._compression and _is_image(value):
-                    sub.create_dataset(key, data=value, compression=self._compression,
-                                       chunks=(1,) + value.shape[1:], shuffle=True)
-                else:
-                    sub.create_dataset(key, data=value)
+                self._dataset(sub, key, value, image=bool(self._compression) and _is_image(value))
         self._count += 1
         self._total += len(episode)
         return self._count - 1
 
     def close(self) -> str:
-        """Finish the file and move it to ``path``; returns ``path``."""
+        """Finish the file and write it to ``path`` atomically; returns ``path``.
+        Raises OSError naming ``path`` when it cannot be written (nothing is left behind)."""
         if self._file is None:
             return self.path
-        self._data.attrs["num_demos"] = self._count
-        self._data.attrs["total"] = self._total
-        self._file.flush()
-        self._file.close()
-        self._file = None
-        os.replace(self._tmp, self.path)
+        f = self._file
+        try:
+            self._data.attrs["num_demos"] = self._count
+            self._data.attrs["total"] = self._total
+            f.attrs["content_sha256"] = _content_sha256(f)
+            f.flush()
+            image = f.id.get_file_image()
+        finally:
+            self._file = None
+            f.close()
+        atomic_write(self.path, image)
         return self.path
 
     def abort(self) -> None:
         """Discard everything written so far; ``path`` is left untouched."""
         if self._file is not None:
-            self._file.close()
-            self._file = None
-        if os.path.exists(self._tmp):
-            os.unlink(self._tmp)
+            f, self._file = self._file, None
+            f.close()
 
     def __enter__(self) -> "DemoWriter":
         return self
@@ -352,44 +444,71 @@ class DemoReader:
 
     Raises:
         FileNotFoundError: ``path`` does not exist.
-        ValueError: the file is not HDF5, is truncated or corrupt, is an HDF5 file of another
-            format, has a newer format version, or a demo group is malformed (message names the file).
+        energyaction.FileFormatError (a ValueError): the file is not HDF5, is truncated or corrupt
+            (checksum or content-hash mismatch), is an HDF5 file of another format, has a newer
+            format version, a demo group is malformed, or (when read) an array has the wrong dtype
+            or non-finite values; the message names the file.
+
+    Version-1 files (no content hashes) are read with an :class:`energyaction.IntegrityWarning`.
     """
 
     def __init__(self, path: str):
         h5py = _h5py()
         self.path = os.fspath(path)
+        self._file = None
         if not os.path.exists(self.path):
             raise FileNotFoundError(f"path: {self.path} does not exist")
+        if os.path.isdir(self.path):
+            raise FileFormatError(f"{self.path}: is a directory, expected an HDF5 demonstration file")
         try:
             self._file = h5py.File(self.path, "r")
-        except OSError as e:
-            raise ValueError(f"{self.path}: not a readable HDF5 file (truncated, corrupt or not HDF5): {e}") from None
+        except PermissionError as e:
+            raise PermissionError(e.errno, e.strerror or str(e), self.path) from None
+        except Exception as e:  # OSError, or anything h5py raises on garbage
+            raise FileFormatError(f"{self.path}: not a readable HDF5 file (truncated, corrupt or not HDF5): {e}") \
+                from None
         try:
             self._validate()
         except BaseException:
             self._file.close()
+            self._file = None
             raise
 
     def _fail(self, message: str):
-        raise ValueError(f"{self.path}: {message}")
+        raise FileFormatError(f"{self.path}: {message}")
 
     def _validate(self) -> None:
         f = self._file
+        h5py = _h5py()
+
+        def dataset(g, name: str, where: str):
+            obj = g.get(name)
+            if not isinstance(obj, h5py.Dataset):
+                self._fail(f"{where}: expected a dataset, got {type(obj).__name__}")
+            return obj
+
         try:
             fmt = f.attrs.get("format")
             version = f.attrs.get("format_version")
             if isinstance(fmt, bytes):
                 fmt = fmt.decode()
-            if fmt != FORMAT_NAME:
+            if not isinstance(fmt, str) or fmt != FORMAT_NAME:
                 self._fail(f"not an energyaction demonstration file (attribute 'format' is {fmt!r}, "
                            f"expected {FORMAT_NAME!r})")
-            if version is None or int(version) > FORMAT_VERSION or int(version) < 1:
+            try:
+                version = int(version)
+            except (TypeError, ValueError):
                 self._fail(f"unsupported format_version {version!r} (this reader supports 1..{FORMAT_VERSION})")
-            if "data" not in f:
+            if version > FORMAT_VERSION or version < 1:
+                self._fail(f"unsupported format_version {version!r} (this reader supports 1..{FORMAT_VERSION})")
+            self._version = version
+            if not isinstance(f.get("data"), h5py.Group):
                 self._fail("missing group 'data'")
             data = f["data"]
-            n = int(data.attrs.get("num_demos", -1))
+            try:
+                n = int(data.attrs.get("num_demos", -1))
+            except (TypeError, ValueError):
+                self._fail(f"group 'data': bad 'num_demos' attribute {data.attrs.get('num_demos')!r}")
             names = [k for k in data.keys() if k.startswith("demo_")]
             if n < 0:
                 self._fail("incomplete file (group 'data' lacks 'num_demos'; was the writer closed?)")
@@ -398,24 +517,67 @@ class DemoReader:
             self._lengths = []
             for k in range(n):
                 g = data[f"demo_{k}"]
+                if not isinstance(g, h5py.Group):
+                    self._fail(f"data/demo_{k}: expected a group, got {type(g).__name__}")
                 for required in ("actions", "history", "obs"):
                     if required not in g:
                         self._fail(f"data/demo_{k}: missing '{required}'")
-                t = g["actions"].shape[0]
-                if g["actions"].shape != (t, ACTION_DIM):
-                    self._fail(f"data/demo_{k}/actions: expected shape (T, {ACTION_DIM}), got {g['actions'].shape}")
-                if g["history"].shape != (t, HISTORY_LEN, ACTION_DIM):
+                actions = dataset(g, "actions", f"data/demo_{k}/actions")
+                history = dataset(g, "history", f"data/demo_{k}/history")
+                if len(actions.shape) != 2:
+                    self._fail(f"data/demo_{k}/actions: expected shape (T, {ACTION_DIM}), got {actions.shape}")
+                t = actions.shape[0]
+                if actions.shape != (t, ACTION_DIM):
+                    self._fail(f"data/demo_{k}/actions: expected shape (T, {ACTION_DIM}), got {actions.shape}")
+                if history.shape != (t, HISTORY_LEN, ACTION_DIM):
                     self._fail(f"data/demo_{k}/history: expected shape ({t}, {HISTORY_LEN}, {ACTION_DIM}), "
-                               f"got {g['history'].shape}")
-                for key, ds in g["obs"].items():
-                    if ds.shape[:1] != (t,):
-                        self._fail(f"data/demo_{k}/obs/{key}: expected leading dimension {t}, got {ds.shape}")
+                               f"got {history.shape}")
+                for name, ds in (("actions", actions), ("history", history)):
+                    if ds.dtype.kind != "f":
+                        self._fail(f"data/demo_{k}/{name}: expected a floating-point dataset, got dtype {ds.dtype}")
+                for group in ("obs", "info"):
+                    if group not in g:
+                        continue
+                    if not isinstance(g[group], h5py.Group):
+                        self._fail(f"data/demo_{k}/{group}: expected a group")
+                    for key in g[group].keys():
+                        ds = dataset(g[group], key, f"data/demo_{k}/{group}/{key}")
+                        if ds.shape[:1] != (t,):
+                            self._fail(f"data/demo_{k}/{group}/{key}: expected leading dimension {t}, got {ds.shape}")
+                        if ds.dtype.kind not in "biuf":
+                            self._fail(f"data/demo_{k}/{group}/{key}: expected a numeric or bool dataset, "
+                                       f"got dtype {ds.dtype}")
                 for attr in ("task", "seed", "arm"):
                     if attr not in g.attrs:
                         self._fail(f"data/demo_{k}: missing attribute '{attr}'")
+                if _s(g.attrs["arm"]) not in ARMS:
+                    self._fail(f"data/demo_{k}: attribute 'arm' is {_s(g.attrs['arm'])!r}, expected one of {ARMS}")
                 self._lengths.append(t)
-        except (OSError, KeyError, RuntimeError) as e:
+            if version >= 2:
+                stored = f.attrs.get("content_sha256")
+                if stored is None:
+                    self._fail("missing attribute 'content_sha256' (a version-2 file always has one)")
+                if _s(stored) != _content_sha256(f):
+                    self._fail("content hash mismatch (attribute 'content_sha256'): the file was modified "
+                               "or is corrupt")
+            else:
+                warnings.warn(f"{self.path}: format version 1 (written by an earlier release, no content "
+                              f"hashes): integrity not verified", IntegrityWarning, stacklevel=3)
+        except FileFormatError:
+            raise
+        except Exception as e:  # h5py raises OSError/KeyError/RuntimeError/TypeError/... on damaged files
             self._fail(f"corrupt or truncated file ({type(e).__name__}: {e})")
+
+    def _read(self, ds, where: str, finite: bool) -> np.ndarray:
+        """Read a whole dataset, check its sha256 (version 2) and finiteness."""
+        value = ds[()]
+        if self._version >= 2:
+            stored = ds.attrs.get("sha256")
+            if stored is None or _s(stored) != _array_sha256(value):
+                self._fail(f"{where}: content hash mismatch (attribute 'sha256'): the data was modified or is corrupt")
+        if finite and value.dtype.kind == "f" and not np.all(np.isfinite(value)):
+            self._fail(f"{where}: non-finite values (NaN or Inf)")
+        return value
 
     # --------------------------------------------------------------- access
     @property
@@ -449,20 +611,25 @@ class DemoReader:
         if not isinstance(i, (int, np.integer)) or not 0 <= int(i) < len(self):
             raise IndexError(f"i: expected 0 <= i < {len(self)}, got {i!r}")
         g = self._file[f"data/demo_{int(i)}"]
+        keys = list(g["obs"].keys()) if obs_keys is None else list(obs_keys)
+        missing = [k for k in keys if k not in g["obs"]]
+        if missing:
+            raise KeyError(f"obs_keys: {missing} not in {sorted(g['obs'].keys())}")
+        where = f"data/demo_{int(i)}"
         try:
-            keys = list(g["obs"].keys()) if obs_keys is None else list(obs_keys)
-            missing = [k for k in keys if k not in g["obs"]]
-            if missing:
-                raise KeyError(f"obs_keys: {missing} not in {sorted(g['obs'].keys())}")
-            obs = {k: g["obs"][k][()] for k in keys}
-            info = {k: v[()] for k, v in g["info"].items()} if "info" in g else {}
+            obs = {k: self._read(g["obs"][k], f"{where}/obs/{k}", True) for k in keys}
+            info = {k: self._read(v, f"{where}/info/{k}", False) for k, v in g["info"].items()} if "info" in g else {}
+            actions = self._read(g["actions"], f"{where}/actions", True)
+            history = self._read(g["history"], f"{where}/history", True)
             a = g.attrs
-            return Episode(obs=obs, actions=g["actions"][()], history=g["history"][()], task=_s(a["task"]),
+            return Episode(obs=obs, actions=actions, history=history, task=_s(a["task"]),
                            seed=int(a["seed"]), variation=int(a.get("variation", 0)), arm=_s(a["arm"]),
                            instruction=_s(a.get("instruction", "")), success=bool(a.get("success", True)),
                            info=info)
-        except OSError as e:
-            self._fail(f"data/demo_{i}: cannot read (truncated or corrupt: {e})")
+        except FileFormatError:
+            raise
+        except Exception as e:  # fletcher32 mismatch (OSError), undecodable attributes, ...
+            self._fail(f"{where}: cannot read (truncated or corrupt: {type(e).__name__}: {e})")
 
     def episodes(self) -> Iterator[Episode]:
         for i in range(len(self)):

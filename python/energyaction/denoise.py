@@ -37,7 +37,7 @@ __all__ = [
     "DiffusionSchedule", "Field", "FlowPolicy", "DiffusionPolicy", "GaussianField", "GaussianMixtureField",
     "GaussianEpsilonField", "ConditionSwitchField", "FieldMixin", "as_field", "flow_euler_step", "ddim_step",
     "ddim_sigma", "ddpm_step", "ddpm_sigma", "vp_timesteps", "standard_normal", "sample_flow", "sample_flow_midpoint", "sample_ddim",
-    "sample_ddpm", "SampleResult",
+    "sample_ddpm", "SampleResult", "MAX_STEPS", "MAX_BATCH_SIZE",
 ]
 
 Field = _d.Field
@@ -86,14 +86,25 @@ def _vector(name: str, value: Any, size: Optional[int] = None) -> np.ndarray:
     return a
 
 
-def _int(name: str, value: Any, minimum: Optional[int] = None) -> int:
-    if type(value) is int and (minimum is None or value >= minimum):
+#: Caps on the work of one call (README "Errors"): sampler steps ``num_steps`` / ``k_max`` and
+#: diffusion train levels, and rows per sampler call ``batch_size``. Larger values are ValueErrors.
+MAX_STEPS = 10_000
+MAX_BATCH_SIZE = 16_384
+_INT_MAX = 2 ** 31 - 1  # C++ int
+
+
+def _int(name: str, value: Any, minimum: Optional[int] = None, maximum: Optional[int] = _INT_MAX) -> int:
+    """An integer in [minimum, maximum] (default maximum: the C++ int range); ValueError naming ``name``."""
+    if type(value) is int and (minimum is None or value >= minimum) and (maximum is None or value <= maximum):
         return value
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
         raise ValueError(f"{name}: expected an integer, got {value!r}")
     v = int(value)
     if minimum is not None and v < minimum:
         raise ValueError(f"{name}: expected an integer >= {minimum}, got {v}")
+    if maximum is not None and v > maximum:
+        cap = f"the cap {maximum}" if maximum != _INT_MAX else f"2**31 - 1 ({maximum})"
+        raise ValueError(f"{name}: expected an integer <= {cap}, got {v}")
     return v
 
 
@@ -114,7 +125,7 @@ def _time(name: str, value: Any) -> float:
 
 
 def _seed(value: Any) -> int:
-    v = _int("seed", value, 0)
+    v = _int("seed", value, 0, None)
     if v >= 2 ** 64:
         raise ValueError(f"seed: expected an integer < 2**64, got {v}")
     return v
@@ -194,7 +205,7 @@ class DiffusionSchedule(_d.DiffusionSchedule):
                  beta_end: float = 0.02):
         if not isinstance(beta_schedule, str):
             raise ValueError(f"beta_schedule: expected 'linear' or 'squaredcos_cap_v2', got {beta_schedule!r}")
-        super().__init__(_int("num_train_steps", num_train_steps), beta_schedule, _real("beta_start", beta_start),
+        super().__init__(_int("num_train_steps", num_train_steps, None, MAX_STEPS), beta_schedule, _real("beta_start", beta_start),
                          _real("beta_end", beta_end))
 
     def alpha_bar(self, k: int) -> float:
@@ -402,13 +413,15 @@ def _sampler_inputs(field, cond, x0, batch_size, seed, use_condition):
     use_condition = bool(use_condition)
     seed = _seed(seed)
     if batch_size is not None:
-        batch_size = _int("batch_size", batch_size, 1)
+        batch_size = _int("batch_size", batch_size, 1, MAX_BATCH_SIZE)
     if x0 is not None:
         # The C++ samplers check x0 and cond for NaN/Inf themselves (ValueError naming them), so
         # ready float64 arrays skip the second scan here.
         x0 = _matrix("x0", x0, cols=f.dim, check_finite=False)
         if x0.shape[0] < 1:
             raise ValueError("x0: expected at least one row")
+        if x0.shape[0] > MAX_BATCH_SIZE:
+            raise ValueError(f"x0: {x0.shape[0]} rows exceed the batch cap MAX_BATCH_SIZE = {MAX_BATCH_SIZE}")
         if batch_size is not None and batch_size != x0.shape[0]:
             raise ValueError(f"batch_size: {batch_size} does not match x0 with {x0.shape[0]} rows")
         batch = x0.shape[0]
@@ -417,6 +430,8 @@ def _sampler_inputs(field, cond, x0, batch_size, seed, use_condition):
         if batch is None:
             c = None if cond is None else np.asarray(cond)
             batch = c.shape[0] if (use_condition and c is not None and c.ndim == 2) else 1
+            if batch > MAX_BATCH_SIZE:
+                raise ValueError(f"cond: {batch} rows exceed the batch cap MAX_BATCH_SIZE = {MAX_BATCH_SIZE}")
         x0 = _d.standard_normal(batch, f.dim, seed)
     return f, _condition(cond, f.cond_dim, batch, use_condition, check_finite=False), x0, seed, use_condition
 
@@ -436,7 +451,7 @@ def sample_flow(field, num_steps: int, *, cond=None, x0=None, batch_size: Option
         return_trajectory: record the states for plotting.
     """
     f, c, x0, _, use_condition = _sampler_inputs(field, cond, x0, batch_size, seed, use_condition)
-    r = _d.sample_flow(f, x0, c, _int("num_steps", num_steps, 1), use_condition, bool(return_trajectory))
+    r = _d.sample_flow(f, x0, c, _int("num_steps", num_steps, 1, MAX_STEPS), use_condition, bool(return_trajectory))
     return SampleResult._from_core(r, bool(return_trajectory))
 
 
@@ -447,7 +462,7 @@ def sample_flow_midpoint(field, num_steps: int, *, cond=None, x0=None, batch_siz
     Arguments as :func:`sample_flow`. Curved (composed) fields integrate more accurately per
     field evaluation than with Euler (see docs/results/sampling.md)."""
     f, c, x0, _, use_condition = _sampler_inputs(field, cond, x0, batch_size, seed, use_condition)
-    r = _d.sample_flow_midpoint(f, x0, c, _int("num_steps", num_steps, 1), use_condition, bool(return_trajectory))
+    r = _d.sample_flow_midpoint(f, x0, c, _int("num_steps", num_steps, 1, MAX_STEPS), use_condition, bool(return_trajectory))
     return SampleResult._from_core(r, bool(return_trajectory))
 
 
@@ -465,7 +480,7 @@ def sample_ddim(field, schedule: DiffusionSchedule, num_steps: int, *, eta: floa
     as :func:`sample_flow`.
     """
     f, c, x0, seed, use_condition = _sampler_inputs(field, cond, x0, batch_size, seed, use_condition)
-    r = _d.sample_ddim(f, _schedule(schedule), x0, c, _int("num_steps", num_steps, 1), _real("eta", eta),
+    r = _d.sample_ddim(f, _schedule(schedule), x0, c, _int("num_steps", num_steps, 1, MAX_STEPS), _real("eta", eta),
                        str(timestep_spacing), seed, use_condition, bool(return_trajectory))
     return SampleResult._from_core(r, bool(return_trajectory))
 
@@ -482,7 +497,7 @@ def sample_ddpm(field, schedule: DiffusionSchedule, num_steps: Optional[int] = N
     noise is seeded by ``seed``. Other arguments as :func:`sample_flow`.
     """
     f, c, x0, seed, use_condition = _sampler_inputs(field, cond, x0, batch_size, seed, use_condition)
-    n = 0 if num_steps is None else _int("num_steps", num_steps, 1)
+    n = 0 if num_steps is None else _int("num_steps", num_steps, 1, MAX_STEPS)
     r = _d.sample_ddpm(f, _schedule(schedule), x0, c, n, str(timestep_spacing), seed, bool(clip_sample),
                        use_condition, bool(return_trajectory))
     return SampleResult._from_core(r, bool(return_trajectory))

@@ -76,10 +76,15 @@ ACTION_AXES = tuple(f"{arm}.{c}" for arm in ("left", "right") for c in ("x", "y"
 def _matrix(name: str, value: Any, cols: int, rows: Optional[int] = None, broadcast: bool = False) -> np.ndarray:
     """(B, cols) float64. A 1-D (cols,) value becomes one row; with ``broadcast`` 1 row is allowed
     where ``rows`` are expected (the C++ core broadcasts it)."""
+    raw = value if isinstance(value, np.ndarray) else None
     try:
-        a = np.asarray(value, dtype=np.float64)
+        if raw is None:
+            raw = np.asarray(value)
+        if raw.dtype.kind not in "biuf":  # complex (silently dropped imaginary part), strings, objects
+            raise TypeError(f"dtype {raw.dtype}")
+        a = np.asarray(raw, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name}: expected a float array with {cols} columns") from exc
+        raise ValueError(f"{name}: expected a real float array with {cols} columns ({exc})") from None
     if a.ndim == 1:
         a = a[None, :]
     if a.ndim != 2 or a.shape[1] != cols:
@@ -606,7 +611,8 @@ class EnergyAwareResult:
 
 
 def _params(tau_low, tau_high, k_max):
-    return _e.EnergyAwareParams(_real("tau_low", tau_low), _real("tau_high", tau_high), _int("k_max", k_max, 1))
+    return _e.EnergyAwareParams(_real("tau_low", tau_low), _real("tau_high", tau_high),
+                                _int("k_max", k_max, 1, _denoise.MAX_STEPS))
 
 
 def adaptive_step_count(energy: float, tau_low: float = 4.0, tau_high: float = 10.0, k_max: int = 5) -> int:

@@ -175,8 +175,14 @@ def collect_task(task: str, count: int, cache: str, seed: int, progress: bool) -
     """Collect (or reuse) ``count`` expert demos of ``task``; returns path and rate."""
     from .collect import collect
     hit = find_demos(cache, task, seed, count)
-    if hit is not None:
-        return {"task": task, "path": str(hit), "cached": True}
+    if hit is not None:   # keep the run's figures in results.json when resumed (issue 11, item 7)
+        from .data import DemoReader
+        with DemoReader(str(hit)) as reader:
+            info = reader.attrs.get("collect")
+        out = {"task": task, "path": str(hit), "cached": True}
+        if isinstance(info, dict) and "success_rate" in info:
+            out["success_rate"] = info["success_rate"]
+        return out
     path = demo_path(cache, task, seed, count)
     path.parent.mkdir(parents=True, exist_ok=True)
     res = collect(task, count, seed, str(path), progress=progress, max_attempts=3 * count + 10)
@@ -207,8 +213,14 @@ def run_stage1(cfg: ExperimentConfig, seed: int, kind: str, demo_files: Sequence
     from .train.loop import TrainConfig
     from .train.stages import checkpoint_done, pretrain_unimanual, untrained_unimanual
     path = stage1_path(cfg, seed, kind)
-    if checkpoint_done(path, cfg.pretrain_steps):
-        return {"seed": seed, "kind": kind, "cached": True}
+    if checkpoint_done(path, cfg.pretrain_steps):   # resumed: the checkpoint keeps final_loss and rows
+        from .train.checkpoint import load_checkpoint
+        extra = load_checkpoint(path).get("extra") or {}
+        out = {"seed": seed, "kind": kind, "cached": True}
+        out.update({k: extra[k] for k in ("final_loss", "rows") if extra.get(k) is not None})
+        if load_checkpoint(path)["config"].get("role") == "untrained":
+            out["rows"] = 0
+        return out
     t0 = time.perf_counter()
     if not demo_files:     # no pre-training tasks: the arms start from a fresh initialisation
         from . import tasks
@@ -232,7 +244,8 @@ def run_stage2_cell(cfg: ExperimentConfig, seed: int, n: int, demo_files: Sequen
     from .train.transfer import run_stage2
     out = stage2_dir(cfg, seed, n)
     if (out / "stage2.json").exists():
-        return {"seed": seed, "demos": n, "cached": True, **json.loads((out / "stage2.json").read_text())}
+        from .data import read_json
+        return {"seed": seed, "demos": n, "cached": True, **read_json(out / "stage2.json")}
     t0 = time.perf_counter()
     samples = first_demos_per_task(load_samples(demo_files), n)
     pretrained = {k: load_policy(stage1_path(cfg, seed, k)) for k in cfg.arm_kinds}
@@ -246,7 +259,8 @@ def run_eval_cell(cfg: ExperimentConfig, seed: int, n: int, method: str, task: s
     from .eval.rollout import evaluate_actor, record_from_episodes
     path = eval_path(cfg, seed, n, method, task)
     if path.exists():
-        return json.loads(path.read_text())
+        from .data import read_json
+        return read_json(path)
     from .envs import make_env
     t0 = time.perf_counter()
     models = ModelSet.load(stage2_dir(cfg, seed, n), kinds=method_kinds(method, cfg.kind))

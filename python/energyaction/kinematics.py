@@ -57,12 +57,19 @@ _IK_OPTIONS = (
 )
 
 
+#: Caps of Chain.ik's integer options (C++ int / uint64 ranges; more iterations than this never help).
+_IK_INT_CAPS = {"max_iterations": 100_000, "num_restarts": 10_000, "seed": 2 ** 64 - 1}
+
+
 def _vector(x, n: int, name: str) -> np.ndarray:
     """Shape check only: finiteness is checked by the C++ core (ValueError "<name>: expected finite ...")."""
     try:
-        a = np.asarray(x, dtype=np.float64)
+        raw = np.asarray(x)
+        if raw.dtype.kind not in "biuf":
+            raise TypeError(f"dtype {raw.dtype}")
+        a = np.asarray(raw, dtype=np.float64)
     except (TypeError, ValueError) as e:
-        raise ValueError(f"{name}: expected {n} numbers, got {type(x).__name__}") from e
+        raise ValueError(f"{name}: expected {n} real numbers, got {type(x).__name__}") from e
     if a.shape != (n,):
         raise ValueError(f"{name}: expected shape ({n},), got {a.shape}")
     return a
@@ -221,6 +228,8 @@ class Chain:
         """(3, n) world-frame Jacobian of a point rigidly attached to ``link`` (name or index),
         given in world coordinates (3,) at configuration q."""
         p = _vector(point_world, 3, "point_world")
+        if not np.all(np.isfinite(p)):
+            raise ValueError(f"point_world: expected finite values (found NaN or Inf), got {p.tolist()}")
         return np.asarray(self._c.point_jacobian(self._q(q), self.link_index(link), p))
 
     def ik(self, target_pose, q_init, **options) -> IkResult:
@@ -242,8 +251,14 @@ class Chain:
             if key == "rest_pose":
                 value = np.zeros(0) if value is None else self._q(value, "rest_pose")
             elif key in ("max_iterations", "num_restarts", "seed"):
-                if int(value) != value or value < 0:
-                    raise ValueError(f"{key}: expected a non-negative integer, got {value!r}")
+                cap = _IK_INT_CAPS[key]
+                try:
+                    ok = (not isinstance(value, (bool, np.bool_)) and np.isfinite(value) and int(value) == value
+                          and 0 <= int(value) <= cap)
+                except (TypeError, ValueError, OverflowError):
+                    ok = False
+                if not ok:
+                    raise ValueError(f"{key}: expected an integer in [0, {cap}], got {value!r}")
                 value = int(value)
             elif key == "use_orientation":
                 value = bool(value)

@@ -29,6 +29,7 @@ gripper is closed and is reported by :attr:`Arm.grasp_assist_active`.
 from __future__ import annotations
 
 import os
+import weakref
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Sequence, Tuple, Union
 
@@ -210,8 +211,9 @@ class Scene:
 
     def __init__(self, _core_scene: Optional["_s.Scene"] = None, _owner=None, **options):
         if _core_scene is not None:
-            self._c = _core_scene
-            self._owner = _owner  # keeps a DualPandaScene alive while this view exists
+            self._c = _core_scene  # the C++ handle keeps the C++ DualPandaScene alive (reference_internal)
+            # weak: a strong reference made DualPandaScene <-> Scene a cycle only the GC could free
+            self._owner = weakref.ref(_owner) if _owner is not None else None
         else:
             self._c = _s.Scene(options=_scene_options(options))
             self._owner = None
@@ -721,7 +723,11 @@ class Arm:
     """Handle of one Panda of a :class:`DualPandaScene` (7 arm joints, 2 fingers)."""
 
     def __init__(self, owner: "DualPandaScene", core_arm: "_s.Arm"):
-        self._owner = owner
+        # weak (issue 11): DualPandaScene -> Arm -> DualPandaScene was a reference cycle, so 2000
+        # create/delete cycles waited for the GC (1 GB peak RSS). The C++ arm handle keeps the C++
+        # scene alive by itself.
+        self._owner = weakref.ref(owner)
+        self._urdf_path = owner._urdf_path
         self._c = core_arm
         self._chain = None
 
@@ -762,7 +768,7 @@ class Arm:
         if self._chain is None:
             from . import kinematics
 
-            self._chain = kinematics.panda(self.name, urdf=self._owner._urdf_path)
+            self._chain = kinematics.panda(self.name, urdf=self._urdf_path)
         return self._chain
 
     def joint_positions(self) -> np.ndarray:

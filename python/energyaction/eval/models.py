@@ -92,13 +92,16 @@ class ModelSet:
         except TypeError as e:
             raise ValueError(f"coordination: expected CoordinationParams fields, got {sorted(overrides)} ({e})") from None
         folder = Path(folder)
+        from ..train.checkpoint import verify_manifest
+        verify_manifest(folder)  # CheckpointError naming a file whose content hash changed
         left = load_policy(folder / f"left_{kinds[0]}.pt")
         right = load_policy(folder / f"right_{kinds[1]}.pt")
         prior = load_policy(folder / "prior.pt") if (folder / "prior.pt").exists() else None
         joint = load_policy(folder / "joint.pt") if (folder / "joint.pt").exists() else None
         weights = load_coordination_weights(folder / "coord_weights.pt") \
             if (folder / "coord_weights.pt").exists() else None
-        calib = json.loads((folder / "calibration.json").read_text()) if (folder / "calibration.json").exists() else {}
+        from ..data import read_json
+        calib = read_json(folder / "calibration.json") if (folder / "calibration.json").exists() else {}
         return cls(folder, left, right, prior, joint, weights, calib, overrides)
 
     # ------------------------------------------------------------------ cached C++ objects

@@ -3,26 +3,122 @@
 A checkpoint is one ``torch.save`` file holding only tensors, numbers, strings, lists and dicts, so
 it loads with ``weights_only=True`` (no arbitrary code runs on load). It is written to a temporary
 file in the same folder, fsynced and renamed over the target, so a crash never leaves half a file.
+
+Integrity (format version 2): the payload carries ``content_sha256``, a hash of every key, tensor
+(dtype, shape, bytes) and value, verified by :func:`load_checkpoint` (torch does not check its zip
+CRCs, so overwritten tensor bytes used to load silently). Version-1 checkpoints of earlier releases
+have no hash and load with an :class:`energyaction.IntegrityWarning`. A stage-2 folder carries
+``manifest.json`` (sha256 of each of its files, :func:`write_manifest`), checked by
+:func:`verify_manifest` when the folder is loaded; folders without one (earlier releases,
+interrupted runs) are accepted, each checkpoint still verified by its own hash.
 """
 from __future__ import annotations
 
+import hashlib
 import io
+import json
+import os
 import random
+import warnings
 from pathlib import Path
 from typing import Any, Dict, Mapping, Optional
 
 import numpy as np
 import torch
 
-from ..data import atomic_write
+from ..data import atomic_write, read_json
+from ..errors import FileFormatError, IntegrityWarning
 
 FORMAT = "energyaction-checkpoint"
-VERSION = 1
+VERSION = 2  #: 2: content_sha256; 1 (no hash) is still read
 _REQUIRED = ("format", "version", "kind", "step", "config", "model")
+MANIFEST = "manifest.json"
+MANIFEST_FORMAT = "energyaction-folder-manifest"
 
 
-class CheckpointError(ValueError):
-    """A file that is not a readable energyaction checkpoint (corrupt, truncated, foreign)."""
+class CheckpointError(FileFormatError):
+    """A file that is not a readable energyaction checkpoint (corrupt, truncated, foreign, content
+    hash mismatch); a :class:`energyaction.FileFormatError` and so a ``ValueError``."""
+
+
+def _digest(obj, h) -> None:
+    """Feed a canonical encoding of a checkpoint payload into the hash ``h``."""
+    if isinstance(obj, torch.Tensor):
+        t = obj.detach().cpu().contiguous()
+        h.update(f"T{t.dtype}{tuple(t.shape)}:".encode())
+        if t.numel():
+            h.update(t.reshape(-1).view(torch.uint8).numpy().tobytes())
+    elif isinstance(obj, dict):
+        h.update(f"D{len(obj)}:".encode())
+        for key in sorted(obj, key=lambda k: (type(k).__name__, str(k))):
+            h.update(f"K{type(key).__name__}:{key!s}:".encode())
+            _digest(obj[key], h)
+    elif isinstance(obj, (list, tuple)):
+        h.update(f"{'L' if isinstance(obj, list) else 'U'}{len(obj)}:".encode())
+        for item in obj:
+            _digest(item, h)
+    elif isinstance(obj, (bytes, bytearray)):
+        h.update(b"B%d:" % len(obj) + bytes(obj))
+    elif obj is None or isinstance(obj, (bool, int, float, str, np.generic)):
+        h.update(f"V{type(obj).__name__}:{obj!r};".encode())
+    else:
+        h.update(f"O{type(obj).__name__}:{obj!r};".encode())
+
+
+def payload_sha256(payload: Mapping) -> str:
+    """Content hash of a checkpoint payload (every key but ``content_sha256``)."""
+    h = hashlib.sha256(b"energyaction-checkpoint content v2\n")
+    _digest({k: v for k, v in payload.items() if k != "content_sha256"}, h)
+    return h.hexdigest()
+
+
+def file_sha256(path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def write_manifest(folder, names=None) -> Path:
+    """Write ``folder/manifest.json``: sha256 of every regular file in ``folder`` (or of ``names``)
+    except the manifest and temporary files; atomic. Returns its path."""
+    folder = Path(folder)
+    if names is None:
+        names = sorted(p.name for p in folder.iterdir()
+                       if p.is_file() and p.name != MANIFEST and not p.name.startswith("."))
+    files = {name: file_sha256(folder / name) for name in names}
+    return atomic_write(folder / MANIFEST, json.dumps({"format": MANIFEST_FORMAT, "version": 1, "files": files},
+                                                      indent=1, sort_keys=True))
+
+
+def remove_manifest(folder) -> None:
+    """Drop ``folder/manifest.json`` before the folder's files change (rewritten when complete)."""
+    try:
+        os.unlink(Path(folder) / MANIFEST)
+    except FileNotFoundError:
+        pass
+
+
+def verify_manifest(folder) -> bool:
+    """Check every file listed in ``folder/manifest.json``; raises :class:`CheckpointError` naming
+    the first file whose content changed or that is missing. Returns False when there is no manifest
+    (earlier releases, interrupted runs: accepted), True when every file matched."""
+    folder = Path(folder)
+    path = folder / MANIFEST
+    if not path.exists():
+        return False
+    manifest = read_json(path)
+    if not isinstance(manifest, dict) or manifest.get("format") != MANIFEST_FORMAT or \
+            not isinstance(manifest.get("files"), dict):
+        raise CheckpointError(f"{path}: not an energyaction folder manifest")
+    for name, digest in sorted(manifest["files"].items()):
+        f = folder / str(name)
+        if not f.is_file():
+            raise CheckpointError(f"{f}: listed in {path} but missing")
+        if file_sha256(f) != digest:
+            raise CheckpointError(f"{f}: content hash mismatch with {path} (the file was modified or is corrupt)")
+    return True
 
 
 def rng_state(generator: Optional[torch.Generator] = None, np_rng: Optional[np.random.Generator] = None) -> dict:
@@ -88,6 +184,7 @@ def save_checkpoint(path, *, kind: str, step: int, config: Mapping, model: Mappi
         "format": FORMAT, "version": VERSION, "kind": str(kind), "step": int(step), "config": dict(config),
         "model": {k: v.detach().cpu() for k, v in model.items()},
         "optimizer": optimizer, "rng": rng, "normalization": normalization, "extra": extra or {}}
+    payload["content_sha256"] = payload_sha256(payload)
     buffer = io.BytesIO()
     torch.save(payload, buffer)
     atomic_write(path, buffer.getbuffer())
@@ -115,6 +212,15 @@ def load_checkpoint(path, kind: Optional[str] = None, map_location="cpu") -> Dic
     if int(payload["version"]) > VERSION:
         raise CheckpointError(f"checkpoint {path}: format version {payload['version']} is newer than "
                               f"this library's {VERSION}")
+    stored = payload.get("content_sha256")
+    if stored is not None:
+        if stored != payload_sha256(payload):
+            raise CheckpointError(f"checkpoint {path}: content hash mismatch (the file was modified or is corrupt)")
+    elif int(payload["version"]) >= 2:
+        raise CheckpointError(f"checkpoint {path}: missing content_sha256 (a version-2 checkpoint always has one)")
+    else:
+        warnings.warn(f"checkpoint {path}: format version 1 (earlier release, no content hash): integrity not "
+                      f"verified", IntegrityWarning, stacklevel=2)
     if kind is not None and payload["kind"] != kind:
         raise CheckpointError(f"checkpoint {path}: holds a {payload['kind']!r}, expected a {kind!r}")
     return payload

@@ -23,6 +23,8 @@ import numpy as np
 from .. import policies as P
 from ..eval.report import atomic_write
 from .coordination import CoordinationTrainConfig, make_candidates, train_coordination_weights
+from ..data import read_json
+from .checkpoint import remove_manifest, write_manifest
 from .loop import TrainConfig
 from .stages import TrainedPolicy, checkpoint_done, finetune_arm, load_policy, train_joint, train_prior
 
@@ -91,6 +93,7 @@ def run_stage2(pretrained: Mapping[str, TrainedPolicy], samples: Mapping[str, np
     pretrained: kind → stage-1 policy for each kind in ``cfg.arm_kinds``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    remove_manifest(out)  # the folder changes below; manifest.json is rewritten when it is complete
     summary: Dict = {"config": _jsonable(asdict(cfg)), "rows": int(len(samples["target"])), "seconds": {},
                      "loaded": []}
     for kind in cfg.arm_kinds:
@@ -112,7 +115,7 @@ def run_stage2(pretrained: Mapping[str, TrainedPolicy], samples: Mapping[str, np
             samples, layout, cfg.joint_kind, cfg.policy_fields, cfg.train(cfg.joint_steps, "joint", seed_offset=4), path),
             summary, "joint")
     calib_path = out / "calibration.json"
-    calibration = json.loads(calib_path.read_text()) if calib_path.exists() else {}
+    calibration = read_json(calib_path) if calib_path.exists() else {}
     if cfg.coordination:
         t0 = time.perf_counter()
         path = out / "coord_weights.pt"
@@ -137,6 +140,7 @@ def run_stage2(pretrained: Mapping[str, TrainedPolicy], samples: Mapping[str, np
         summary["seconds"]["calibration"] = time.perf_counter() - t0
     summary["calibration"] = calibration
     atomic_write(out / "stage2.json", json.dumps(summary, indent=2))
+    write_manifest(out)  # content hashes of every file, checked by ModelSet.load
     return summary
 
 
