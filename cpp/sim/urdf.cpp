@@ -244,6 +244,17 @@ void check_link_numbers(TiXmlElement* link, const std::string& file) {
       check_numbers(inertia, a, 1, Sign::NonNegative, true, "<inertial><inertia>", file, name);
     for (const char* a : {"ixy", "ixz", "iyz"})
       check_numbers(inertia, a, 1, Sign::Any, true, "<inertial><inertia>", file, name);
+    // A body with mass needs every principal moment > 0 (Bullet divides by them).
+    auto value = [](TiXmlElement* e, const char* a) { return std::strtod(e->Attribute(a), nullptr); };
+    if (value(mass, "value") > 0) {
+      Eigen::Matrix3d m;
+      m << value(inertia, "ixx"), value(inertia, "ixy"), value(inertia, "ixz"), value(inertia, "ixy"),
+          value(inertia, "iyy"), value(inertia, "iyz"), value(inertia, "ixz"), value(inertia, "iyz"),
+          value(inertia, "izz");
+      if (!(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(m).eigenvalues().minCoeff() > 0))
+        fail("urdf_path", file, "link '" + name + "': <inertial><inertia> must be positive definite "
+                                "(every principal moment > 0) when mass > 0");
+    }
   }
   for (const char* kind : {"collision", "visual"}) {
     const std::string tag = std::string("<") + kind + ">";

@@ -48,6 +48,10 @@ def _digest(obj, h) -> None:
         h.update(f"T{t.dtype}{tuple(t.shape)}:".encode())
         if t.numel():
             h.update(t.reshape(-1).view(torch.uint8).numpy().tobytes())
+    elif isinstance(obj, np.ndarray):
+        a = np.ascontiguousarray(obj)
+        h.update(f"N{a.dtype.str}{a.shape}:".encode())
+        h.update(a.tobytes() if a.dtype.kind != "O" else repr(a.tolist()).encode())
     elif isinstance(obj, dict):
         h.update(f"D{len(obj)}:".encode())
         for key in sorted(obj, key=lambda k: (type(k).__name__, str(k))):
