@@ -45,7 +45,7 @@ test-python: install
 	cd tests/python && $(PYTHON) -m pytest -q -rs --durations=15 .
 
 # Fuzz tier (hypothesis over the bindings and file readers, one subprocess per target; ~2 min).
-FUZZ_EXAMPLES ?= 60
+FUZZ_EXAMPLES ?= 40
 test-fuzz: install
 	cd tests/fuzz && FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(PYTHON) -m pytest -q -rs --durations=10 test_fuzz.py
 

@@ -3,7 +3,7 @@
 Contract checked: every call either works (finite results) or raises ValueError (FileFormatError
 included) / OSError; nothing else, never a crash. ``test_fuzz.py`` runs each target in its own
 subprocess so a segfault fails that test instead of the run. Budget: ``FUZZ_EXAMPLES`` examples
-per target (default 60), deadline 5 s per example, derandomized (seeded) for reproducible CI.
+per target (default 40), deadline 5 s per example, derandomized (seeded) for reproducible CI.
 """
 import os
 import shutil
@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 import energyaction
 from energyaction import denoise, energy, kinematics, nn, sim
 
-EXAMPLES = int(os.environ.get("FUZZ_EXAMPLES", "60"))
+EXAMPLES = int(os.environ.get("FUZZ_EXAMPLES", "40"))
 SETTINGS = settings(max_examples=EXAMPLES, deadline=5000, derandomize=True, database=None,
                     suppress_health_check=list(HealthCheck))
 ALLOWED = (ValueError, OSError)

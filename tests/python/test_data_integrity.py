@@ -84,8 +84,9 @@ def test_disk_full_on_real_tmpfs_is_oserror_naming_path_and_leaves_nothing(tmp_p
 
 
 def test_collect_cli_on_full_tmpfs_prints_one_error_line(tmp_path):
-    """The reported crash: ``energyaction collect`` on a 400 KB tmpfs exited 139 (segfault)."""
-    with small_tmpfs(tmp_path / "small") as small:
+    """The reported crash: ``energyaction collect`` on a 400 KB tmpfs exited 139 (segfault). One
+    episode with six 128x128 cameras is about 300 KB here, so a 64 KB tmpfs makes it fail."""
+    with small_tmpfs(tmp_path / "small", size="64k") as small:
         out = small / "demos.h5"
         r = subprocess.run([sys.executable, "-m", "energyaction.cli", "collect", "--task", "reach_target",
                             "--episodes", "1", "--out", str(out), "--cameras", "all", "--image-size", "128",

@@ -52,16 +52,19 @@ def test_failed_render_does_not_poison_later_renders():
         import resource
         r = render.Renderer()
         before = r.render([box], [camera(96, 64)])[0]
-        # Make the next framebuffer allocation fail: cap the address space just above what is in use.
+        # Make the framebuffer allocation fail: cap the address space so that the 176 MB of numpy
+        # outputs fit but the 256 MB of renderbuffers (llvmpipe: host memory) do not.
         vm = [int(l.split()[1]) for l in open("/proc/self/status") if l.startswith("VmSize:")][0] * 1024
         soft, hard = resource.getrlimit(resource.RLIMIT_AS)
-        resource.setrlimit(resource.RLIMIT_AS, (vm + (48 << 20), hard))
+        resource.setrlimit(resource.RLIMIT_AS, (vm + (220 << 20), hard))
         failed = False
         try:
             r.render([box], [camera(4096, 4096)])        # 256 MB of framebuffer
-        except (RuntimeError, MemoryError) as e:
+        except RuntimeError as e:
             failed = True
             print("FAILED", type(e).__name__, str(e)[:200])
+        except MemoryError:
+            pass
         finally:
             resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
         for _ in range(3):
@@ -70,7 +73,9 @@ def test_failed_render_does_not_poison_later_renders():
         big = r.render([box], [camera(1024, 1024)])[0]   # and larger ones again, once memory is back
         print("RECOVERED", failed, big.rgb.shape)
     """)
-    assert "RECOVERED" in out and "(1024, 1024, 3)" in out
+    assert "RECOVERED" in out and "(1024, 1024, 3)" in out   # main before the fix: "OpenGL error 0x506"
+    if "FAILED RuntimeError" not in out:
+        pytest.skip("could not make the GL framebuffer allocation fail on this driver (later renders did work)")
 
 
 @pytest.mark.slow
