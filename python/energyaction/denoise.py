@@ -89,7 +89,7 @@ def _vector(name: str, value: Any, size: Optional[int] = None) -> np.ndarray:
 #: Caps on the work of one call (README "Errors"): sampler steps ``num_steps`` / ``k_max`` and
 #: diffusion train levels, and rows per sampler call ``batch_size``. Larger values are ValueErrors.
 MAX_STEPS = 10_000
-MAX_BATCH_SIZE = 16_384
+MAX_BATCH_SIZE = 65_536
 _INT_MAX = 2 ** 31 - 1  # C++ int
 
 

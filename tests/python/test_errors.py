@@ -94,7 +94,7 @@ def test_step_and_batch_caps_name_argument_and_cap():
         denoise.sample_flow(f, 10 ** 6)
     with pytest.raises(ValueError, match=r"^num_steps: .*10000"):
         denoise.sample_flow(f, 2 ** 31)
-    with pytest.raises(ValueError, match=r"^batch_size: .*16384"):
+    with pytest.raises(ValueError, match=r"^batch_size: .*65536"):
         denoise.sample_flow(f, 2, batch_size=10 ** 5)
     with pytest.raises(ValueError, match=r"^x0: .*MAX_BATCH_SIZE"):
         denoise.sample_flow(f, 2, x0=np.zeros((denoise.MAX_BATCH_SIZE + 1, 4)))
