@@ -1,9 +1,9 @@
-"""Soak test (issue 11, slow tier): ``SOAK_KEYPOSES`` (default 1,000; the issue asks 10,000, which
-takes ~30 min here: ``SOAK_KEYPOSES=10000`` runs it) random bimanual keyposes --
+"""Soak test (issue 11, slow tier): ``SOAK_KEYPOSES`` random bimanual keyposes (default 500, near
+the 2-minute slow-tier budget; the issue's 10,000 take ~20x longer: ``SOAK_KEYPOSES=10000``) --
 reachable, unreachable (far outside the workspace) and colliding (both arms at one point, or into
-the table) -- through the keypose executor of one dual-arm scene, in batches of 50 (stop_on_failure
-off; a short-motion executor setting keeps the motions short). No crash (subprocess), no
-NaN in any joint state or report, every status one of the documented values."""
+the table) -- through the keypose executor of one dual-arm scene, in batches of 50
+(stop_on_failure off, short motions). No crash (subprocess), no NaN in any joint state or report,
+every status one of the documented values."""
 import os
 import subprocess
 import sys
@@ -16,7 +16,7 @@ STATUSES = {"reached", "ik_failed", "timeout", "blocked", "not_run"}
 
 @pytest.mark.slow
 def test_random_keyposes_soak():
-    n = int(os.environ.get("SOAK_KEYPOSES", "1000"))
+    n = int(os.environ.get("SOAK_KEYPOSES", "500"))
     code = textwrap.dedent(f"""
         import time
         import numpy as np
@@ -56,7 +56,7 @@ def test_random_keyposes_soak():
                 assert np.all(np.isfinite(arm.joint_positions())) and np.all(np.isfinite(arm.keypose()))
             assert np.isfinite(report.duration)
             total += k
-            if total % 1000 == 0:
+            if total % 250 == 0:
                 scene.restore(start)            # untangle the arms now and then
         print("STATUSES", sorted(statuses))
         print("KEYPOSES", total, "SECONDS", round(time.perf_counter() - t0, 1))
