@@ -263,9 +263,14 @@ class Chain:
             elif key == "use_orientation":
                 value = bool(value)
             else:
-                value = float(value)
-                if not np.isfinite(value) or value < 0:
+                try:
+                    ok = not isinstance(value, (bool, np.bool_, str, bytes)) and np.isfinite(float(value)) \
+                        and float(value) >= 0
+                except (TypeError, ValueError, OverflowError):
+                    ok = False
+                if not ok:
                     raise ValueError(f"{key}: expected a finite value >= 0, got {value!r}")
+                value = float(value)
             setattr(opts, key, value)
         try:
             r = self._c.ik(target, q0, opts)

@@ -90,6 +90,16 @@ _CONTACT_FIELDS = (
 )
 
 
+def _num(name: str, value) -> float:
+    """A real number (finiteness is checked by the C++ core); ValueError naming ``name`` otherwise."""
+    if isinstance(value, (str, bytes)) or value is None:
+        raise ValueError(f"{name}: expected a number, got {value!r}")
+    try:
+        return float(value)
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"{name}: expected a real number, got {value!r}") from None
+
+
 def segmentation_id(body_id: int, link: int) -> int:
     """Segmentation id of ``(body_id, link)``: ``body_id * 1024 + link + 1`` (link -1 = base)."""
     return int(_s.segmentation_id(body_id=int(body_id), link=int(link)))
@@ -270,7 +280,7 @@ class Scene:
 
     @staticmethod
     def _object_kwargs(mass, rgba, name, contact) -> dict:
-        kw = dict(mass=float(mass), rgba=_vec(rgba, 4, "rgba"), name=str(name))
+        kw = dict(mass=_num("mass", mass), rgba=_vec(rgba, 4, "rgba"), name=str(name))
         kw.update(_params_dict(_contact_params({**_OBJECT_CONTACT, **contact})))
         return kw
 
@@ -287,21 +297,23 @@ class Scene:
     def add_sphere(self, radius: float, position, orientation=(0.0, 0.0, 0.0, 1.0), *, mass: float = 0.1,
                    rgba=(0.8, 0.3, 0.2, 1.0), name: str = "", **contact) -> int:
         """Free sphere of ``radius`` (m). See :meth:`add_box` for the keywords."""
-        return self._c.add_sphere(radius=float(radius), position=_vec(position, 3, "position"),
+        return self._c.add_sphere(radius=_num("radius", radius), position=_vec(position, 3, "position"),
                                   orientation=_vec(orientation, 4, "orientation"),
                                   **self._object_kwargs(mass, rgba, name, contact))
 
     def add_cylinder(self, radius: float, length: float, position, orientation=(0.0, 0.0, 0.0, 1.0), *,
                      mass: float = 0.1, rgba=(0.8, 0.3, 0.2, 1.0), name: str = "", **contact) -> int:
         """Free cylinder along its local z (radius, full length in m). See :meth:`add_box`."""
-        return self._c.add_cylinder(radius=float(radius), length=float(length), position=_vec(position, 3, "position"),
+        return self._c.add_cylinder(radius=_num("radius", radius), length=_num("length", length),
+                                    position=_vec(position, 3, "position"),
                                     orientation=_vec(orientation, 4, "orientation"),
                                     **self._object_kwargs(mass, rgba, name, contact))
 
     def add_capsule(self, radius: float, length: float, position, orientation=(0.0, 0.0, 0.0, 1.0), *,
                     mass: float = 0.1, rgba=(0.8, 0.3, 0.2, 1.0), name: str = "", **contact) -> int:
         """Free capsule along its local z; ``length`` = cylindrical part between the cap centres (m)."""
-        return self._c.add_capsule(radius=float(radius), length=float(length), position=_vec(position, 3, "position"),
+        return self._c.add_capsule(radius=_num("radius", radius), length=_num("length", length),
+                                   position=_vec(position, 3, "position"),
                                    orientation=_vec(orientation, 4, "orientation"),
                                    **self._object_kwargs(mass, rgba, name, contact))
 
@@ -520,11 +532,11 @@ class Scene:
         la, lb = link(body_a, link_a, "link_a"), link(body_b, link_b, "link_b")
         raw = self._c.contacts(body_a=_s.ANY_BODY if body_a is None else int(body_a),
                                body_b=_s.ANY_BODY if body_b is None else int(body_b), link_a=la, link_b=lb,
-                               max_distance=float(max_distance))
+                               max_distance=_num("max_distance", max_distance))
         return [Contact(**c) for c in raw]
 
     def in_contact(self, body_a: int, body_b: int, max_distance: float = 0.001) -> bool:
-        return self._c.in_contact(body_a=int(body_a), body_b=int(body_b), max_distance=float(max_distance))
+        return self._c.in_contact(body_a=int(body_a), body_b=int(body_b), max_distance=_num("max_distance", max_distance))
 
     # ---------------------------------------------------------------- constraints
     def add_fixed_constraint(self, parent_body: int, parent_link: LinkRef, child_body: int, child_link: LinkRef,
@@ -533,14 +545,14 @@ class Scene:
         return self._c.add_fixed_constraint(parent_body=int(parent_body),
                                             parent_link=self.link_index(parent_body, parent_link),
                                             child_body=int(child_body), child_link=self.link_index(child_body, child_link),
-                                            max_force=float(max_force))
+                                            max_force=_num("max_force", max_force))
 
     def add_gear_constraint(self, body_id: int, joint_a: JointRef, joint_b: JointRef, ratio: float = -1.0,
                             offset: float = 0.0, max_force: float = 1000.0) -> int:
         """Couple two joints of a body: ``q_a + ratio * q_b = offset``. Returns its id."""
         return self._c.add_gear_constraint(body_id=int(body_id), joint_a=self.joint_index(body_id, joint_a),
-                                           joint_b=self.joint_index(body_id, joint_b), ratio=float(ratio),
-                                           offset=float(offset), max_force=float(max_force))
+                                           joint_b=self.joint_index(body_id, joint_b), ratio=_num("ratio", ratio),
+                                           offset=_num("offset", offset), max_force=_num("max_force", max_force))
 
     def remove_constraint(self, constraint_id: int) -> None:
         self._c.remove_constraint(constraint_id=int(constraint_id))
@@ -809,7 +821,7 @@ class Arm:
 
     def set_gripper(self, g: float) -> None:
         """Command the opening fraction g in [0, 1] (1 = 0.0798 m open) with the gripper force bound."""
-        self._c.set_gripper(g=float(g))
+        self._c.set_gripper(g=_num("g", g))
 
     def open_gripper(self) -> None:
         self._c.open_gripper()
@@ -820,7 +832,7 @@ class Arm:
     def held_object(self, min_force: float = 0.05) -> Optional[int]:
         """Body touching both fingers with normal force > min_force (N) (not a Panda or the table),
         or None."""
-        b = self._c.held_object(min_force=float(min_force))
+        b = self._c.held_object(min_force=_num("min_force", min_force))
         return None if b < 0 else b
 
     def finger_contacts(self) -> List[int]:
@@ -877,10 +889,10 @@ class DualPandaScene:
         o.table_contact = _contact_params({"lateral_friction": table_friction})
         if home is not None:
             o.home = _vec(home, 7, "home")
-        o.arm_position_gain = float(arm_position_gain)
-        o.arm_velocity_gain = float(arm_velocity_gain)
-        o.gripper_force = float(gripper_force)
-        o.gripper_position_gain = float(gripper_position_gain)
+        o.arm_position_gain = _num("arm_position_gain", arm_position_gain)
+        o.arm_velocity_gain = _num("arm_velocity_gain", arm_velocity_gain)
+        o.gripper_force = _num("gripper_force", gripper_force)
+        o.gripper_position_gain = _num("gripper_position_gain", gripper_position_gain)
         if finger_contact is not None:
             o.finger_contact = _contact_params(finger_contact, o.finger_contact)
         o.grasp_assist = bool(grasp_assist)
@@ -949,7 +961,7 @@ class DualPandaScene:
 
     def arm_arm_contacts(self, max_distance: float = 0.0) -> List[Contact]:
         """Contact points between the two arms (left = A)."""
-        return [Contact(**c) for c in self._c.arm_arm_contacts(max_distance=float(max_distance))]
+        return [Contact(**c) for c in self._c.arm_arm_contacts(max_distance=_num("max_distance", max_distance))]
 
     def __repr__(self) -> str:
         return f"DualPandaScene(bodies={self._scene.num_bodies}, time={self.time:.4f} s)"

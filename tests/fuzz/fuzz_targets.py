@@ -31,8 +31,11 @@ def arrays(max_side=5):
     dtypes = st.sampled_from(["float64", "float32", "int64", "complex128", "bool", "U1", "object"])
 
     def build(shape, dtype, fill):
-        a = np.full(shape, fill if dtype not in ("U1",) else "a", dtype=object).astype(dtype)
-        return a
+        if dtype == "U1":
+            fill = "a"
+        elif dtype in ("int64", "bool") and not np.isfinite(fill):
+            fill = 3
+        return np.full(shape, fill, dtype=object).astype(dtype)
     return st.builds(build, shapes, dtypes, st.sampled_from([0.5, np.nan, np.inf, 3.0, -1.0]))
 
 
