@@ -1,5 +1,6 @@
-"""Soak test (issue 11, slow tier): ``SOAK_KEYPOSES`` random bimanual keyposes (default 500, near
-the 2-minute slow-tier budget; the issue's 10,000 take ~20x longer: ``SOAK_KEYPOSES=10000``) --
+"""Soak test (issue 11, slow tier): ``SOAK_KEYPOSES`` random bimanual keyposes (default 2,000: about
+105 s on the 2-core reference VM at load 4, within the 2-minute slow-tier budget; the issue's 10,000
+take ~5x longer: ``SOAK_KEYPOSES=10000``) --
 reachable, unreachable (far outside the workspace) and colliding (both arms at one point, or into
 the table) -- through the keypose executor of one dual-arm scene, in batches of 50
 (stop_on_failure off, short motions). No crash (subprocess), no NaN in any joint state or report,
@@ -16,7 +17,7 @@ STATUSES = {"reached", "ik_failed", "timeout", "blocked", "not_run"}
 
 @pytest.mark.slow
 def test_random_keyposes_soak():
-    n = int(os.environ.get("SOAK_KEYPOSES", "500"))
+    n = int(os.environ.get("SOAK_KEYPOSES", "2000"))
     code = textwrap.dedent(f"""
         import time
         import numpy as np
