@@ -12,7 +12,7 @@ SYS_PKGS  := cmake g++ make pkg-config libbullet-dev liburdfdom-dev libeigen3-de
              ninja-build python3-dev python3-venv
 TORCH_PIN ?= torch==2.13.0
 
-.PHONY: all sysdeps sysdeps-viewer pydeps install venv demo test test-cpp test-python bench clean
+.PHONY: all sysdeps sysdeps-viewer pydeps install venv demo test test-cpp test-python test-fuzz bench clean
 
 all: install
 
@@ -26,7 +26,7 @@ sysdeps:
 pydeps:
 	@$(PYTHON) -c "import torch" 2>/dev/null || $(PIP) install -q $(TORCH_PIN)
 	@$(PIP) install -q "scikit-build-core>=0.9" "pybind11>=2.12" "numpy>=1.23" "matplotlib>=3.6" \
-	  "h5py>=3.8" "gymnasium>=0.29" "tqdm>=4.60" "pytest>=7" "scipy>=1.10" "pybullet>=3.2"
+	  "h5py>=3.8" "gymnasium>=0.29" "tqdm>=4.60" "pytest>=7" "scipy>=1.10" "pybullet>=3.2" "hypothesis>=6.80"
 	@$(PIP) install -q "imageio>=2.28" "imageio-ffmpeg>=0.4.9" "viser>=1.0" "nbclient>=0.9" "nbformat>=5.9" \
 	  "ipykernel>=6"
 	@# Ray (the optional .[ray] extra, experiment --backend ray); its requirements do not include torch.
@@ -72,7 +72,13 @@ test-python: venv sysdeps-viewer
 	  $(abspath $(VENV))/bin/python -m pytest -q -rs --durations=15 -p no:cacheprovider \
 	  -c $(CURDIR)/pyproject.toml --rootdir $(CURDIR) $(CURDIR)/tests/python; rc=$$?; rm -rf $$run; exit $$rc
 
-test: test-cpp test-python
+# Fuzz tier (hypothesis over the bindings and file readers, one subprocess per target; ~2 min).
+FUZZ_EXAMPLES ?= 40
+test-fuzz: venv
+	cd tests/fuzz && env -u ENERGYACTION_CORE_DIR -u PYTHONPATH FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) \
+	  $(abspath $(VENV))/bin/python -m pytest -q -rs --durations=10 -p no:cacheprovider test_fuzz.py
+
+test: test-cpp test-python test-fuzz
 
 bench: install
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PYTHON) $$b || exit 1; done

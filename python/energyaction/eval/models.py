@@ -126,6 +126,8 @@ class ModelSet:
         except TypeError as e:
             raise ValueError(f"coordination: expected CoordinationParams fields, got {sorted(overrides)} ({e})") from None
         folder = Path(folder)
+        from ..train.checkpoint import verify_manifest
+        verify_manifest(folder)  # CheckpointError naming a file whose content hash changed
         kinds = tuple(kinds)
         if len(kinds) != 2 or any(k not in ARM_KINDS for k in kinds):
             raise ValueError(f"kinds: expected (left, right) kinds from {ARM_KINDS}, got {kinds!r}")
@@ -135,7 +137,8 @@ class ModelSet:
         joint = load_policy(folder / "joint.pt") if (folder / "joint.pt").exists() else None
         weights = load_coordination_weights(folder / "coord_weights.pt") \
             if (folder / "coord_weights.pt").exists() else None
-        calib = json.loads((folder / "calibration.json").read_text()) if (folder / "calibration.json").exists() else {}
+        from ..data import read_json
+        calib = read_json(folder / "calibration.json") if (folder / "calibration.json").exists() else {}
         return cls(folder, left, right, prior, joint, weights, calib, overrides)
 
     @classmethod
