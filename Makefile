@@ -11,7 +11,7 @@ SYS_PKGS  := cmake g++ make pkg-config libbullet-dev liburdfdom-dev libeigen3-de
              libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri libgtest-dev libtinyxml-dev ccache
 TORCH_PIN ?= torch==2.13.0
 
-.PHONY: all sysdeps pydeps install demo test test-cpp test-python bench clean
+.PHONY: all sysdeps pydeps install demo test test-cpp test-python bench bench-quick clean
 
 all: install
 
@@ -44,10 +44,16 @@ test-cpp: sysdeps pydeps
 test-python: install
 	cd tests/python && $(PYTHON) -m pytest -q -rs --durations=15 .
 
-test: test-cpp test-python
+test: test-cpp test-python bench-quick
 
+# Benchmarks import the installed package; EA_BENCH_DEV=1 uses python/ and build/dev/core (or
+# ENERGYACTION_CORE_DIR) instead. bench-quick runs each one once with tiny sizes (part of `make test`).
 bench: install
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PYTHON) $$b || exit 1; done
+
+bench-quick: install
+	@t0=$$(date +%s); for b in benchmarks/bench_*.py; do echo "== $$b (BENCH_QUICK=1)"; \
+	  BENCH_QUICK=1 $(PYTHON) $$b || exit 1; done; echo "bench-quick: $$(( $$(date +%s) - t0 )) s"
 
 clean:
 	rm -rf build

@@ -25,8 +25,8 @@ its samples are checked against the C++ ones. A second PyTorch variant batches e
 conditional and unconditional rows into one forward call (3 network calls per step instead of
 5), as CFG implementations often do.
 
-Run: ``python benchmarks/bench_denoise.py`` (installed package, or ENERGYACTION_CORE_DIR +
-PYTHONPATH=python for a development build). Prints µs/action for each, the ratios, and batch-256
+Run: ``python benchmarks/bench_denoise.py`` (installed package; ``EA_BENCH_DEV=1`` for the development
+tree and its build/dev core, ``BENCH_QUICK=1`` for a seconds-long smoke run, see benchmarks/_bench.py). Prints µs/action for each, the ratios, and batch-256
 throughput. Goals (2-core dev machine):
 >= 10x faster than PyTorch eager and <= 200 µs per action (C++ default vs the faster PyTorch eager).
 """
@@ -41,6 +41,7 @@ import time
 
 import numpy as np
 
+import _bench  # noqa: F401  (selects the installed package or the development tree)
 from energyaction import _core, nn
 from energyaction import denoise as D
 from energyaction.compose import ComposedField
@@ -131,6 +132,9 @@ def main(argv=None):
     ap.add_argument("--calls", type=int, default=200, help="calls per timing repeat (batch 1)")
     ap.add_argument("--repeats", type=int, default=7)
     args = ap.parse_args(argv)
+    if _bench.QUICK:
+        args.calls, args.repeats = 2, 1
+    print(_bench.describe())
 
     import torch
 
@@ -226,15 +230,17 @@ def main(argv=None):
     xb = rng.standard_normal((B, PRIOR_DIM))
     cb = rng.standard_normal((B, 2 * ARM_COND))
     xb_t, cb_t = torch.from_numpy(xb).float(), torch.from_numpy(cb).float()
-    cpp_b = time_per_call(lambda: D.sample_flow(field, STEPS, x0=xb, cond=cb), 5, args.repeats)
-    cpp_b1 = time_per_call(lambda: D.sample_flow(single, STEPS, x0=xb, cond=cb), 5, args.repeats)
+    nb = 1 if _bench.QUICK else 5
+    cpp_b = time_per_call(lambda: D.sample_flow(field, STEPS, x0=xb, cond=cb), nb, args.repeats)
+    cpp_b1 = time_per_call(lambda: D.sample_flow(single, STEPS, x0=xb, cond=cb), nb, args.repeats)
 
     def torch_best(batched):
         """(µs per call, threads) of the faster of PyTorch's default pool and 1 thread."""
         out = []
         for n in sorted({1, torch_threads}):
             torch.set_num_threads(n)
-            out.append((time_per_call(lambda: tc.sample(xb_t, cb_t, batched), 3, 3), n))
+            out.append((time_per_call(lambda: tc.sample(xb_t, cb_t, batched), 1 if _bench.QUICK else 3,
+                                      1 if _bench.QUICK else 3), n))
         torch.set_num_threads(torch_threads)
         return min(out)
 

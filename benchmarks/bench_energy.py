@@ -11,12 +11,14 @@ Figures (best of `repeat`, wall clock from Python, so they include the binding o
    (thresholds calibrated at the 50th/90th percentiles).
 3. Time of a 200x200 landscape of E_total (E_comp with those networks + E_coord with IK),
    baseline: per-point TotalEnergy.evaluate from Python on a subsample, extrapolated.
-Run: ENERGYACTION_CORE_DIR=build/dev/core PYTHONPATH=python python3 benchmarks/bench_energy.py
+Run: python3 benchmarks/bench_energy.py (installed package; EA_BENCH_DEV=1 for the development tree and its
+build/dev core; BENCH_QUICK=1 for a seconds-long smoke run, see benchmarks/_bench.py)
 """
 import time
 
 import numpy as np
 
+import _bench  # noqa: F401  (selects the installed package or the development tree)
 import energyaction.denoise as dn
 from energyaction import action, compose, energy, kinematics, nn
 
@@ -24,6 +26,7 @@ DOWN = [1.0, 0.0, 0.0, 0.0]
 
 
 def best_time(fn, repeat=3):
+    repeat = 1 if _bench.QUICK else repeat
     best = float("inf")
     for _ in range(repeat):
         t0 = time.perf_counter()
@@ -130,7 +133,7 @@ def bench_sampling(rng):
     c_cal = rng.normal(size=(64, 32))
     cal = dn.calibrate_thresholds(comp, total, c_cal, energy.guided_condition(c_cal, h_cal, home))
     print(f"  calibrated tau_low {cal.tau_low:.3f}, tau_high {cal.tau_high:.3f}")
-    for B in (1, 64):
+    for B in ((1, 4) if _bench.QUICK else (1, 64)):
         a, h = candidates(rng, B)
         c = rng.normal(size=(B, 32))
         cond = energy.guided_condition(c, h, home)
@@ -169,10 +172,11 @@ def bench_landscape(rng, total, n=200):
 
 
 def main():
+    print(_bench.describe())
     rng = np.random.default_rng(0)
-    bench_coordination(rng)
+    bench_coordination(rng, B=8 if _bench.QUICK else 256)
     _, _, total, _ = bench_sampling(rng)
-    bench_landscape(rng, total)
+    bench_landscape(rng, total, n=10 if _bench.QUICK else 200)
 
 
 if __name__ == "__main__":

@@ -3,16 +3,19 @@
 Baseline measured in the same run: pybullet (Bullet's own FK via getLinkState and its damped
 least-squares calculateInverseKinematics) on the same URDF. Prints the ratio baseline / ours.
 The C++-level figures (no Python call overhead) are printed by `test_kinematics` (BenchmarkPrint).
-Run: ENERGYACTION_CORE_DIR=build/dev/core PYTHONPATH=python python3 benchmarks/bench_kinematics.py
+Run: python3 benchmarks/bench_kinematics.py (installed package; EA_BENCH_DEV=1 for the development tree and its
+build/dev core; BENCH_QUICK=1 for a seconds-long smoke run, see benchmarks/_bench.py)
 """
 import time
 
 import numpy as np
 
+import _bench  # noqa: F401  (selects the installed package or the development tree)
 from energyaction import assets, kinematics as K
 
 
 def per_call_us(fn, items, repeat=3):
+    repeat = 1 if _bench.QUICK else repeat
     best = float("inf")
     for _ in range(repeat):
         t0 = time.perf_counter()
@@ -23,6 +26,8 @@ def per_call_us(fn, items, repeat=3):
 
 
 def main(n=2000):
+    print(_bench.describe())
+    n = 20 if _bench.QUICK else n
     rng = np.random.default_rng(0)
     chain = K.panda("left")
     core = chain._c  # the raw binding, without the Python wrapper's validation

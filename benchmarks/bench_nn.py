@@ -8,7 +8,8 @@ Both sides single-threaded (torch.set_num_threads(1)). C++ times are measured in
 trip.
 Reports the median of several rounds.
 
-    python benchmarks/bench_nn.py [--quick]
+    python benchmarks/bench_nn.py [--quick]   (installed package; EA_BENCH_DEV=1: development tree;
+    BENCH_QUICK=1: a seconds-long smoke run, see benchmarks/_bench.py)
 """
 import argparse
 import statistics
@@ -17,6 +18,7 @@ import time
 import numpy as np
 import torch
 
+import _bench  # noqa: F401  (selects the installed package or the development tree)
 from energyaction import nn
 
 
@@ -76,7 +78,10 @@ def main():
     ap.add_argument("--quick", action="store_true", help="fewer repetitions")
     args = ap.parse_args()
     torch.set_num_threads(1)
+    print(_bench.describe())
     rounds, reps1, reps256 = (3, 400, 20) if args.quick else (7, 2000, 60)
+    if _bench.QUICK:
+        rounds, reps1, reps256 = 1, 20, 4
     print(f"torch {torch.__version__}, threads {torch.get_num_threads()}; C++ single-threaded")
     mlp = nn.make_denoiser_spec(10, cond_dim=64, hidden=256, depth=4, time_embed_dim=32, activation="mish")
     cpp1, cpp2, torch1 = bench("MLP 106-256-256-256-10 (mish)", mlp, rounds, reps1, reps256)

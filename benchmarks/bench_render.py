@@ -4,7 +4,8 @@ Prints sets/s (one set = all six cameras) at 128x128 and 256x256 for energyactio
 the baseline measured in the same run, pybullet's getCameraImage (DIRECT mode, TinyRenderer) on the
 same primitives and cameras; ratio = energyaction / pybullet. Goal: >= 30 sets/s at 128x128.
 
-    ENERGYACTION_CORE_DIR=$PWD/build/dev/core PYTHONPATH=$PWD/python python3 benchmarks/bench_render.py
+    python3 benchmarks/bench_render.py   (installed package; EA_BENCH_DEV=1: the development tree and
+    its build/dev core; BENCH_QUICK=1: a seconds-long smoke run, see benchmarks/_bench.py)
 """
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ import time
 
 import numpy as np
 
+import _bench  # noqa: F401  (selects the installed package or the development tree)
 from energyaction import render
 
 
@@ -121,6 +123,9 @@ def main():
     parser.add_argument("--primitives", type=int, default=60)
     parser.add_argument("--seconds", type=float, default=2.0, help="measuring time per configuration")
     args = parser.parse_args()
+    print(_bench.describe())
+    if _bench.QUICK:
+        args.primitives, args.seconds = min(args.primitives, 10), 0.05
     reason = render.egl_unavailable_reason()
     if reason is not None:
         print(f"SKIP: no EGL context ({reason})")

@@ -27,13 +27,11 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import sys
 import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "python"))
-
+import _bench  # noqa: E402  (selects the installed package or the development tree)
 from energyaction import assets, render, sim  # noqa: E402
 
 DT = 1.0 / 240.0
@@ -210,6 +208,9 @@ def main() -> None:
                          "fixed-joint links by default; pybullet does not)")
     ap.add_argument("--camera-seconds", type=float, default=2.0, help="timing per camera resolution (0 = skip)")
     args = ap.parse_args()
+    print(_bench.describe())
+    if _bench.QUICK:
+        args.steps, args.repeats, args.camera_seconds = 20, 1, min(args.camera_seconds, 0.05)
     ours, pyb = build_ours(), build_pybullet(args.pybullet_merge_fixed_links)
     print(f"dual-Panda scene, table + 5 objects, dt = 1/240 s, 50 iterations, {args.steps} steps, best of {args.repeats}")
     ratios = []

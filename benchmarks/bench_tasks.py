@@ -16,6 +16,7 @@ import sys
 import tempfile
 import time
 
+import _bench  # noqa: F401  (selects the installed package or the development tree)
 from energyaction import collect, tasks
 
 
@@ -46,6 +47,10 @@ def main(argv=None) -> int:
     parser.add_argument("--camera-episodes", type=int, default=5)
     parser.add_argument("--image-size", type=int, default=128)
     args = parser.parse_args(argv)
+    print(_bench.describe())
+    if _bench.QUICK:  # one seed of one task of each kind, one camera episode
+        args.seeds, args.camera_episodes = 1, 1
+        args.tasks = args.tasks or "push_button,dual_push_buttons"
     names = [n for n in args.tasks.split(",") if n] or tasks.names()
     print(f"{'task':36s} {'kind':10s} {'success':>8s} {'episodes/min':>13s}")
     worst = 1.0

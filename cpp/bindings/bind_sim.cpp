@@ -294,6 +294,8 @@ void bind_sim(py::module_& m) {
       .def_readwrite("min_segment_time", &ExecutorOptions::min_segment_time)
       .def_readwrite("settle_timeout", &ExecutorOptions::settle_timeout)
       .def_readwrite("settle_velocity", &ExecutorOptions::settle_velocity)
+      .def_readwrite("stall_time", &ExecutorOptions::stall_time)
+      .def_readwrite("rest_speed", &ExecutorOptions::rest_speed)
       .def_readwrite("joint_tolerance", &ExecutorOptions::joint_tolerance)
       .def_readwrite("position_tolerance", &ExecutorOptions::position_tolerance)
       .def_readwrite("orientation_tolerance", &ExecutorOptions::orientation_tolerance)
@@ -326,7 +328,11 @@ void bind_sim(py::module_& m) {
   py::class_<SegmentReport>(m, "SegmentReport")
       .def_readonly("arms", &SegmentReport::arms)
       .def_readonly("duration", &SegmentReport::duration)
-      .def_readonly("steps", &SegmentReport::steps);
+      .def_readonly("steps", &SegmentReport::steps)
+      .def_readonly("move_steps", &SegmentReport::move_steps)
+      .def_readonly("settle_steps", &SegmentReport::settle_steps)
+      .def_readonly("gripper_steps", &SegmentReport::gripper_steps)
+      .def_readonly("stalled", &SegmentReport::stalled);
   py::class_<ExecutionReport>(m, "ExecutionReport")
       .def_readonly("reached", &ExecutionReport::reached)
       .def_readonly("status", &ExecutionReport::status)

@@ -329,6 +329,8 @@ ExecutionReport DualPandaScene::execute_keyposes(const Eigen::Ref<const RowMatri
   require(opt.min_segment_time >= 0 && std::isfinite(opt.min_segment_time), "min_segment_time", "expected >= 0 s");
   require(opt.settle_timeout >= 0 && std::isfinite(opt.settle_timeout), "settle_timeout", "expected >= 0 s");
   require(opt.gripper_timeout >= 0 && std::isfinite(opt.gripper_timeout), "gripper_timeout", "expected >= 0 s");
+  require(opt.stall_time >= 0 && std::isfinite(opt.stall_time), "stall_time", "expected >= 0 s");
+  require(opt.rest_speed > 0 && std::isfinite(opt.rest_speed), "rest_speed", "expected > 0 m/s");
   require(opt.cartesian_step > 0 && std::isfinite(opt.cartesian_step), "cartesian_step", "expected > 0 m");
   require(opt.position_tolerance > 0 && opt.orientation_tolerance > 0, "position_tolerance",
           "tolerances must be positive");
@@ -372,6 +374,12 @@ ExecutionReport DualPandaScene::execute_keyposes(const Eigen::Ref<const RowMatri
     if (opt.record_every > 0 && report.steps % opt.record_every == 0) record();
   };
 
+  // Bodies other than the arms and the table that can move (free bodies, articulated objects).
+  std::vector<int> movable_others;
+  for (int id : scene_.body_ids()) {
+    if (is_arm_body(id) || id == table_id_) continue;
+    if (!scene_.is_fixed_base(id) || scene_.joint_velocities(id).size() > 0) movable_others.push_back(id);
+  }
   std::array<bool, 2> all_reached{{true, true}};
   for (Eigen::Index r = 0; r < keyposes.rows(); ++r) {
     SegmentReport seg;
@@ -446,6 +454,7 @@ ExecutionReport DualPandaScene::execute_keyposes(const Eigen::Ref<const RowMatri
       }
       tick();
     }
+    seg.move_steps = move_steps;
     // ---- settle at the goal
     for (int i = 0; i < 2; ++i) arms_[i].set_joint_targets(plans[i].waypoints.back());
     const int settle_max = static_cast<int>(std::ceil(opt.settle_timeout / dt));
@@ -454,7 +463,30 @@ ExecutionReport DualPandaScene::execute_keyposes(const Eigen::Ref<const RowMatri
       return arms_[i].joint_velocities().cwiseAbs().maxCoeff() < opt.settle_velocity &&
              e.cwiseAbs().maxCoeff() < opt.joint_tolerance;
     };
-    for (int s = 0; s < settle_max && !(settled(0) && settled(1)); ++s) tick();
+    // Everything at rest: the arms stopped (short of the goal) and no other body moves.
+    auto at_rest = [&]() {
+      for (const Arm& a : arms_)
+        if (a.joint_velocities().cwiseAbs().maxCoeff() >= opt.settle_velocity) return false;
+      for (int id : movable_others) {
+        if (!scene_.is_fixed_base(id) && scene_.base_velocity(id).cwiseAbs().maxCoeff() >= opt.rest_speed) return false;
+        const Eigen::VectorXd qd = scene_.joint_velocities(id);
+        if (qd.size() > 0 && qd.cwiseAbs().maxCoeff() >= opt.rest_speed) return false;
+      }
+      return true;
+    };
+    const int stall_steps = opt.stall_time > 0 ? std::max(1, static_cast<int>(std::ceil(opt.stall_time / dt - 1e-9))) : 0;
+    int still = 0;
+    for (int s = 0; s < settle_max && !(settled(0) && settled(1)); ++s) {
+      if (stall_steps > 0) {
+        still = at_rest() ? still + 1 : 0;
+        if (still >= stall_steps) {
+          seg.stalled = true;
+          break;
+        }
+      }
+      tick();
+      ++seg.settle_steps;
+    }
     // ---- evaluate
     for (int i = 0; i < 2; ++i) {
       ArmSegmentResult& res = seg.arms[i];
@@ -485,6 +517,7 @@ ExecutionReport DualPandaScene::execute_keyposes(const Eigen::Ref<const RowMatri
       int calm = 0;
       for (int s = 0; s < max_steps; ++s) {
         tick();
+        ++seg.gripper_steps;
         double v = 0;
         for (const Arm& a : arms_) {
           const Eigen::VectorXd qd = scene_.joint_velocities(a.body_id_);

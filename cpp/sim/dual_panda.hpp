@@ -122,6 +122,13 @@ struct ExecutorOptions {
   double min_segment_time = 0.2;     ///< s, shortest motion
   double settle_timeout = 2.0;       ///< s allowed after the planned duration to settle at the goal
   double settle_velocity = 0.02;     ///< rad/s, joint speed below which an arm counts as settled
+  /// s; > 0: the settle phase also ends once everything has been at rest this long without the arms
+  /// settling at the goal (blocked by contact or pressing into an object: every arm joint slower
+  /// than settle_velocity, every other movable body slower than rest_speed). Outcomes are judged as
+  /// before (TCP tolerances); this only skips simulating a standstill until settle_timeout.
+  /// 0 = wait until settle_timeout (the reference behaviour).
+  double stall_time = 0.1;
+  double rest_speed = 0.005;         ///< m/s (and rad/s) of the other bodies (base and joints) for stall_time
   double joint_tolerance = 0.01;     ///< rad, |q - q_goal|_inf to count as settled
   double position_tolerance = 0.01;  ///< m, TCP position error to count as reached
   double orientation_tolerance = 0.05;  ///< rad, TCP orientation error to count as reached
@@ -151,6 +158,10 @@ struct SegmentReport {
   std::array<ArmSegmentResult, 2> arms;  ///< left, right
   double duration = 0.0;                 ///< s of simulated time
   std::int64_t steps = 0;
+  std::int64_t move_steps = 0;           ///< steps of the planned motion
+  std::int64_t settle_steps = 0;         ///< steps of the settle phase
+  std::int64_t gripper_steps = 0;        ///< steps of the gripper actions
+  bool stalled = false;                  ///< the settle phase ended at a standstill (see stall_time)
 };
 
 /// Report of DualPandaScene::execute_keyposes.

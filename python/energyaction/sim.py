@@ -642,10 +642,18 @@ class ArmSegmentResult:
 
 @dataclass(frozen=True)
 class SegmentReport:
+    """One keypose: per-arm results, simulated ``duration`` (s), physics ``steps`` and their split
+    into the motion, the settle phase and the gripper actions; ``stalled``: the settle phase ended
+    at a standstill short of the goal (``stall_time``)."""
+
     left: ArmSegmentResult
     right: ArmSegmentResult
     duration: float
     steps: int
+    move_steps: int = 0
+    settle_steps: int = 0
+    gripper_steps: int = 0
+    stalled: bool = False
 
 
 @dataclass(frozen=True)
@@ -687,7 +695,8 @@ def _arm_result(r) -> ArmSegmentResult:
 
 
 def _report(r) -> ExecutionReport:
-    segs = [SegmentReport(_arm_result(s.arms[0]), _arm_result(s.arms[1]), s.duration, s.steps) for s in r.segments]
+    segs = [SegmentReport(_arm_result(s.arms[0]), _arm_result(s.arms[1]), s.duration, s.steps, s.move_steps,
+                          s.settle_steps, s.gripper_steps, s.stalled) for s in r.segments]
     return ExecutionReport(tuple(r.reached), tuple(r.status), r.keyposes_completed, r.duration, r.steps,
                            r.arm_arm_contact_steps, r.arm_arm_contact_events, r.first_arm_arm_contact_time,
                            r.peak_arm_arm_force, r.peak_contact_force, segs, np.asarray(r.trajectory))
@@ -700,6 +709,8 @@ _EXECUTOR_OPTIONS = (
     "min_segment_time",
     "settle_timeout",
     "settle_velocity",
+    "stall_time",
+    "rest_speed",
     "joint_tolerance",
     "position_tolerance",
     "orientation_tolerance",
@@ -714,6 +725,12 @@ _EXECUTOR_OPTIONS = (
     "ik_position_tolerance",
     "ik_orientation_tolerance",
 )
+
+#: Executor options and DualPandaScene (physics) options that reproduce the settings before the
+#: evaluation-throughput work (issue 16); benchmarks/bench_eval.py measures the defaults against
+#: them in the same run on the same seeds.
+REFERENCE_EXECUTOR = {"stall_time": 0.0}
+REFERENCE_SCENE: dict = {}
 
 
 # ------------------------------------------------------------------ dual Panda
@@ -963,7 +980,9 @@ class DualPandaScene:
         the fingers settle). Unreachable keyposes are reported as ``"ik_failed"`` (that arm holds).
 
         Options: cartesian, cartesian_step (m), velocity_scale, min_segment_time (s),
-        settle_timeout (s), settle_velocity (rad/s), joint_tolerance (rad), position_tolerance (m),
+        settle_timeout (s), settle_velocity (rad/s), stall_time (s; the settle phase also ends after
+        this long at a standstill short of the goal, 0 = wait for settle_timeout), rest_speed (m/s of
+        the other bodies for a standstill), joint_tolerance (rad), position_tolerance (m),
         orientation_tolerance (rad), gripper_timeout (s), gripper_settle_velocity (m/s),
         blocked_force (N), stop_on_failure, record_every (steps), ik_max_iterations,
         ik_num_restarts, ik_seed, ik_position_tolerance, ik_orientation_tolerance.

@@ -121,6 +121,27 @@ def test_arm_arm_contact_is_detected(scene):
     assert apart.success and not apart.collided and apart.first_arm_arm_contact_time == -1
 
 
+def test_stalled_arm_ends_the_settle_phase_with_the_same_outcome():
+    """An arm pressing into the table stops short of its keypose: with stall_time (default 0.1 s) the
+    settle phase ends once everything is at rest instead of running to settle_timeout, and the
+    outcome (status, TCP error) is the one of the full wait (stall_time=0)."""
+    into_table = kp([0.5, 0.3, -0.03], 1)
+    reports = {}
+    for stall in (0.1, 0.0):
+        d = sim.DualPandaScene()
+        reports[stall] = d.execute_keyposes(pair(d, "left", into_table), cartesian=True, stall_time=stall)
+    fast, full = reports[0.1].segments[0], reports[0.0].segments[0]
+    settle_max = int(np.ceil(2.0 * 240))
+    assert full.settle_steps == settle_max and not full.stalled
+    assert fast.stalled and fast.settle_steps < settle_max // 4
+    assert fast.steps == fast.move_steps + fast.settle_steps + fast.gripper_steps
+    assert fast.left.status == full.left.status and fast.left.status in ("blocked", "timeout")
+    assert abs(fast.left.position_error - full.left.position_error) < 2e-3
+    assert fast.right.reached and full.right.reached
+    with pytest.raises(ValueError, match="^stall_time"):
+        sim.DualPandaScene().execute_keyposes(np.concatenate([into_table, into_table]), stall_time=-1)
+
+
 def test_synchronised_arrival_and_cartesian_line(scene):
     d = scene
     goal_l, goal_r = np.array([0.6, 0.1, 0.15]), np.array([0.35, -0.37, 0.42])

@@ -56,7 +56,8 @@ class SimTask(Task):
     ``_place(rng)`` (randomise), ``_slots()``, ``_expert()``, ``_success()``, ``_instruction()``.
 
     Args (besides Task's): grasp_assist: enable the scene's grasp assist (weld held objects; off
-    by default, the built-in experts do not use it).
+    by default, the built-in experts do not use it). scene_options: DualPandaScene options
+    (physics settings, e.g. ``solver_iterations``) overriding the defaults (benchmarks).
     """
 
     #: ExecutorOptions overrides for this task's keyposes.
@@ -65,10 +66,12 @@ class SimTask(Task):
     settle_steps: ClassVar[int] = 24
 
     def __init__(self, seed: int = 0, *, arm: Optional[str] = None, variation: Optional[int] = None,
-                 grasp_assist: bool = False):
+                 grasp_assist: bool = False, scene_options: Optional[Dict[str, object]] = None):
         from .. import sim
         self._sim = sim
-        self.world = sim.DualPandaScene(grasp_assist=bool(grasp_assist))
+        if scene_options is not None and not isinstance(scene_options, dict):
+            raise ValueError(f"scene_options: expected a dict of DualPandaScene options, got {scene_options!r}")
+        self.world = sim.DualPandaScene(grasp_assist=bool(grasp_assist), **(scene_options or {}))
         self.scene = self.world.scene
         from ..kinematics import HOME_Q
         self._executor_ik = dict(num_restarts=8, position_tolerance=1e-4, orientation_tolerance=1e-3,
@@ -265,6 +268,8 @@ class SimTask(Task):
         return {"reached": bool(r.success), "why": ",".join(f"{a}:{s}" for a, s in zip(ARMS, r.status)),
                 "reached_left": bool(r.reached[0]), "reached_right": bool(r.reached[1]),
                 "duration": float(r.duration), "steps": int(r.steps),
+                "phase_steps": [sum(getattr(s, k) for s in r.segments)
+                                for k in ("move_steps", "settle_steps", "gripper_steps")],
                 "arm_contacts": int(r.arm_arm_contact_events), "arm_contact_steps": int(r.arm_arm_contact_steps),
                 "peak_arm_force": float(r.peak_arm_arm_force), "peak_force": float(r.peak_contact_force)}
 
