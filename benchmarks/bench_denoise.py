@@ -139,6 +139,8 @@ def main(argv=None):
     import torch
 
     load_before = os.getloadavg()[0]
+    if _bench.QUICK:  # a 2-thread pool on a loaded machine can take seconds per sample
+        torch.set_num_threads(1)
     torch_threads = torch.get_num_threads()  # default intra-op pool, left as is
     arm_spec, prior_spec, nets = build()
     print("arm spec:  ", " -> ".join(f"{L['type']}" + (f"[{L['out_features']}]" if L["type"] == "linear" else "")

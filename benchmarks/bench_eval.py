@@ -49,6 +49,19 @@ def _reference_config():
     return dict(scene), dict(executor)
 
 
+def parse_overrides(items):
+    """``--set`` items ``exec.NAME=VALUE`` / ``scene.NAME=VALUE`` -> (scene options, executor options)."""
+    scene, executor = {}, {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        where, dot, name = key.partition(".")
+        if not sep or not dot or where not in ("exec", "scene"):
+            raise ValueError(f"--set: expected exec.NAME=VALUE or scene.NAME=VALUE, got {item!r}")
+        v = float(value) if any(c in value for c in ".e") else int(value)
+        (scene if where == "scene" else executor)[name] = v
+    return scene, executor
+
+
 def make_task(name: str, config):
     """A task instance; ``config`` = (scene options, executor overrides) or None for the defaults."""
     if config is None:
@@ -115,6 +128,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=25)
     ap.add_argument("--tasks", default=",".join(DEMO_TASKS))
     ap.add_argument("--no-baseline", action="store_true", help="skip the reference configuration")
+    ap.add_argument("--set", action="append", default=[], metavar="exec.NAME=VALUE",
+                    help="override an executor (exec.) or physics (scene.) option of the default configuration")
     ap.add_argument("--profile", default="", help="write a cProfile (cumulative) of the default configuration here")
     args = ap.parse_args(argv)
     print(_bench.describe())
@@ -134,7 +149,7 @@ def main(argv=None) -> int:
     for name in names:
         if profiler:
             profiler.enable()
-        r_new = run_task(make_task(name, None), seeds)
+        r_new = run_task(make_task(name, parse_overrides(args.set) if args.set else None), seeds)
         if profiler:
             profiler.disable()
         epm_new = describe(name, "default", r_new, len(seeds))

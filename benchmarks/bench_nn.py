@@ -81,7 +81,7 @@ def main():
     print(_bench.describe())
     rounds, reps1, reps256 = (3, 400, 20) if args.quick else (7, 2000, 60)
     if _bench.QUICK:
-        rounds, reps1, reps256 = 1, 20, 4
+        rounds, reps1, reps256 = 1, 80, 4
     print(f"torch {torch.__version__}, threads {torch.get_num_threads()}; C++ single-threaded")
     mlp = nn.make_denoiser_spec(10, cond_dim=64, hidden=256, depth=4, time_embed_dim=32, activation="mish")
     cpp1, cpp2, torch1 = bench("MLP 106-256-256-256-10 (mish)", mlp, rounds, reps1, reps256)

@@ -68,7 +68,7 @@ def main(argv=None) -> int:
     if reason is not None:
         print(f"camera collection skipped: {reason}")
         return 0
-    for name in ("push_button", "handover_item_easy"):
+    for name in ("push_button",) if _bench.QUICK else ("push_button", "handover_item_easy"):
         base = collect_rate(name, args.camera_episodes, [], args.image_size)
         cams = collect_rate(name, args.camera_episodes, list(collect.CAMERAS), args.image_size)
         print(f"collect {name}: {base:.1f} episodes/min without cameras, {cams:.1f} with the six "

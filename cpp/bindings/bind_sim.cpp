@@ -291,6 +291,7 @@ void bind_sim(py::module_& m) {
       .def_readwrite("cartesian", &ExecutorOptions::cartesian)
       .def_readwrite("cartesian_step", &ExecutorOptions::cartesian_step)
       .def_readwrite("velocity_scale", &ExecutorOptions::velocity_scale)
+      .def_readwrite("uniform_path_timing", &ExecutorOptions::uniform_path_timing)
       .def_readwrite("min_segment_time", &ExecutorOptions::min_segment_time)
       .def_readwrite("settle_timeout", &ExecutorOptions::settle_timeout)
       .def_readwrite("settle_velocity", &ExecutorOptions::settle_velocity)

@@ -288,27 +288,43 @@ constexpr double kMinJerkPeak = 1.875;
 
 struct ArmPlan {
   bool failed = false;                                     // IK failed: hold still
-  std::vector<Eigen::Matrix<double, 7, 1>> waypoints;      // q at s = k / (n - 1)
+  std::vector<Eigen::Matrix<double, 7, 1>> waypoints;      // q at path parameter knots[k]
+  std::vector<double> knots;                               // increasing, 0 .. 1 (empty: uniform k / (n - 1))
   Eigen::Isometry3d target = Eigen::Isometry3d::Identity();
   double g = 1.0;
   int held = -1;
   double peak_force = 0.0;  // max contact force on the arm (not with its held object) during the motion
 };
 
-// q(s) and dq/ds along a piecewise-linear joint path.
-void sample_path(const std::vector<Eigen::Matrix<double, 7, 1>>& w, double s, Eigen::Matrix<double, 7, 1>& q,
-                 Eigen::Matrix<double, 7, 1>& dq_ds) {
+// q(s) and dq/ds along a piecewise-linear joint path (waypoint k at knots[k], or k / n without knots).
+void sample_path(const std::vector<Eigen::Matrix<double, 7, 1>>& w, const std::vector<double>& knots, double s,
+                 Eigen::Matrix<double, 7, 1>& q, Eigen::Matrix<double, 7, 1>& dq_ds) {
   const int n = static_cast<int>(w.size()) - 1;
   if (n <= 0) {
     q = w.front();
     dq_ds.setZero();
     return;
   }
-  const double x = std::clamp(s, 0.0, 1.0) * n;
-  const int k = std::min(static_cast<int>(std::floor(x)), n - 1);
-  const double f = x - k;
+  s = std::clamp(s, 0.0, 1.0);
+  if (knots.empty()) {
+    const double x = s * n;
+    const int k = std::min(static_cast<int>(std::floor(x)), n - 1);
+    const double f = x - k;
+    q = w[k] + f * (w[k + 1] - w[k]);
+    dq_ds = n * (w[k + 1] - w[k]);
+    return;
+  }
+  const int k = std::clamp(static_cast<int>(std::upper_bound(knots.begin(), knots.end(), s) - knots.begin()) - 1, 0,
+                           n - 1);
+  const double width = knots[k + 1] - knots[k];
+  if (width <= 0) {  // a waypoint interval without motion
+    q = w[k + 1];
+    dq_ds.setZero();
+    return;
+  }
+  const double f = std::clamp((s - knots[k]) / width, 0.0, 1.0);
   q = w[k] + f * (w[k + 1] - w[k]);
-  dq_ds = n * (w[k + 1] - w[k]);
+  dq_ds = (w[k + 1] - w[k]) / width;
 }
 
 }  // namespace
@@ -433,14 +449,35 @@ ExecutionReport DualPandaScene::execute_keyposes(const Eigen::Ref<const RowMatri
     // ---- synchronised duration: the slower arm sets it
     double duration = opt.min_segment_time;
     for (int i = 0; i < 2; ++i) {
-      const ArmPlan& p = plans[i];
+      ArmPlan& p = plans[i];
       const int n = static_cast<int>(p.waypoints.size()) - 1;
+      // time of each waypoint interval at the velocity limits (its fastest joint at v)
+      std::vector<double> interval(static_cast<size_t>(std::max(n, 0)), 0.0);
       for (int k = 0; k < n; ++k)
         for (int j = 0; j < 7; ++j) {
           const double vmax = scene_.joint_info(arms_[i].body_id_, arms_[i].arm_joints_[j]).max_velocity;
           const double v = (vmax > 0 ? vmax : 2.0) * opt.velocity_scale;
-          duration = std::max(duration, kMinJerkPeak * n * std::abs(p.waypoints[k + 1][j] - p.waypoints[k][j]) / v);
+          interval[k] = std::max(interval[k], std::abs(p.waypoints[k + 1][j] - p.waypoints[k][j]) / v);
         }
+      double total = 0;
+      for (double t : interval) total += t;
+      if (opt.uniform_path_timing || n <= 1 || total <= 0) {
+        // (evaluated as before the per-interval timing, so that the reference stays bit-identical)
+        for (int k = 0; k < n; ++k)
+          for (int j = 0; j < 7; ++j) {
+            const double vmax = scene_.joint_info(arms_[i].body_id_, arms_[i].arm_joints_[j]).max_velocity;
+            const double v = (vmax > 0 ? vmax : 2.0) * opt.velocity_scale;
+            duration = std::max(duration, kMinJerkPeak * n * std::abs(p.waypoints[k + 1][j] - p.waypoints[k][j]) / v);
+          }
+      } else {
+        // path parameter = fraction of the time at the limits: the minimum-jerk peak rate 1.875 / T
+        // of that parameter keeps every joint within v
+        p.knots.assign(1, 0.0);
+        double cum = 0;
+        for (double t : interval) p.knots.push_back((cum += t) / total);
+        p.knots.back() = 1.0;
+        duration = std::max(duration, kMinJerkPeak * total);
+      }
     }
     // ---- move
     const int move_steps = static_cast<int>(std::ceil(duration / dt - 1e-9));
@@ -449,7 +486,7 @@ ExecutionReport DualPandaScene::execute_keyposes(const Eigen::Ref<const RowMatri
       const double sigma = min_jerk(tau), rate = min_jerk_rate(tau) / duration;
       for (int i = 0; i < 2; ++i) {
         Eigen::Matrix<double, 7, 1> q, dq;
-        sample_path(plans[i].waypoints, sigma, q, dq);
+        sample_path(plans[i].waypoints, plans[i].knots, sigma, q, dq);
         arms_[i].set_joint_targets(q, dq * rate);
       }
       tick();

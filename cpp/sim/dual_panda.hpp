@@ -118,7 +118,12 @@ class Arm {
 struct ExecutorOptions {
   bool cartesian = false;            ///< straight-line TCP segments (IK along the line) instead of joint-space
   double cartesian_step = 0.01;      ///< m between IK waypoints in Cartesian mode (and 0.05 rad of rotation)
-  double velocity_scale = 0.5;       ///< fraction of the joint velocity limits used at the profile peak
+  double velocity_scale = 1.0;       ///< fraction of the joint velocity limits used at the profile peak
+  /// Timing along a multi-waypoint (Cartesian) path: false (default) gives each waypoint interval
+  /// the time its fastest joint needs at the velocity limit, so joints never exceed the limit and
+  /// easy stretches are not slowed down by the hardest one; true spaces the waypoints uniformly in
+  /// time, with the duration set by the hardest interval (the reference behaviour).
+  bool uniform_path_timing = false;
   double min_segment_time = 0.2;     ///< s, shortest motion
   double settle_timeout = 2.0;       ///< s allowed after the planned duration to settle at the goal
   double settle_velocity = 0.02;     ///< rad/s, joint speed below which an arm counts as settled
@@ -128,7 +133,7 @@ struct ExecutorOptions {
   /// before (TCP tolerances); this only skips simulating a standstill until settle_timeout.
   /// 0 = wait until settle_timeout (the reference behaviour).
   double stall_time = 0.1;
-  double rest_speed = 0.005;         ///< m/s (and rad/s) of the other bodies (base and joints) for stall_time
+  double rest_speed = 0.05;          ///< m/s (and rad/s) of the other bodies (base and joints) for stall_time
   double joint_tolerance = 0.01;     ///< rad, |q - q_goal|_inf to count as settled
   double position_tolerance = 0.01;  ///< m, TCP position error to count as reached
   double orientation_tolerance = 0.05;  ///< rad, TCP orientation error to count as reached

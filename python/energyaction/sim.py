@@ -706,6 +706,7 @@ _EXECUTOR_OPTIONS = (
     "cartesian",
     "cartesian_step",
     "velocity_scale",
+    "uniform_path_timing",
     "min_segment_time",
     "settle_timeout",
     "settle_velocity",
@@ -729,7 +730,7 @@ _EXECUTOR_OPTIONS = (
 #: Executor options and DualPandaScene (physics) options that reproduce the settings before the
 #: evaluation-throughput work (issue 16); benchmarks/bench_eval.py measures the defaults against
 #: them in the same run on the same seeds.
-REFERENCE_EXECUTOR = {"stall_time": 0.0}
+REFERENCE_EXECUTOR = {"stall_time": 0.0, "velocity_scale": 0.5, "uniform_path_timing": True}
 REFERENCE_SCENE: dict = {}
 
 
@@ -979,7 +980,9 @@ class DualPandaScene:
         velocity limits at the minimum-jerk peak), a settle phase, then gripper actions (waiting until
         the fingers settle). Unreachable keyposes are reported as ``"ik_failed"`` (that arm holds).
 
-        Options: cartesian, cartesian_step (m), velocity_scale, min_segment_time (s),
+        Options: cartesian, cartesian_step (m), velocity_scale (1.0), uniform_path_timing (False:
+        each waypoint interval of a Cartesian path gets the time its fastest joint needs at the
+        limits; True: waypoints uniform in time, the reference), min_segment_time (s),
         settle_timeout (s), settle_velocity (rad/s), stall_time (s; the settle phase also ends after
         this long at a standstill short of the goal, 0 = wait for settle_timeout), rest_speed (m/s of
         the other bodies for a standstill), joint_tolerance (rad), position_tolerance (m),

@@ -12,7 +12,7 @@ BENCH = os.path.join(os.path.dirname(__file__), "..", "..", "benchmarks")
 
 
 def _run(code, **env):
-    full = {k: v for k, v in os.environ.items() if k not in ("EA_BENCH_DEV", "BENCH_QUICK")}
+    full = {k: v for k, v in os.environ.items() if k not in ("EA_BENCH_DEV", "BENCH_QUICK", "PYTHONPATH")}
     full.update(env)
     return subprocess.run([sys.executable, "-c", code], cwd=BENCH, env=full, capture_output=True, text=True,
                           timeout=60)
