@@ -118,7 +118,7 @@ class Arm {
 struct ExecutorOptions {
   bool cartesian = false;            ///< straight-line TCP segments (IK along the line) instead of joint-space
   double cartesian_step = 0.01;      ///< m between IK waypoints in Cartesian mode (and 0.05 rad of rotation)
-  double velocity_scale = 1.0;       ///< fraction of the joint velocity limits used at the profile peak
+  double velocity_scale = 0.5;       ///< fraction of the joint velocity limits used at the profile peak
   /// Timing along a multi-waypoint (Cartesian) path: false (default) gives each waypoint interval
   /// the time its fastest joint needs at the velocity limit, so joints never exceed the limit and
   /// easy stretches are not slowed down by the hardest one; true spaces the waypoints uniformly in

@@ -980,7 +980,7 @@ class DualPandaScene:
         velocity limits at the minimum-jerk peak), a settle phase, then gripper actions (waiting until
         the fingers settle). Unreachable keyposes are reported as ``"ik_failed"`` (that arm holds).
 
-        Options: cartesian, cartesian_step (m), velocity_scale (1.0), uniform_path_timing (False:
+        Options: cartesian, cartesian_step (m), velocity_scale (0.5; 0.75 drops slide_block_to_target to 85%), uniform_path_timing (False:
         each waypoint interval of a Cartesian path gets the time its fastest joint needs at the
         limits; True: waypoints uniform in time, the reference), min_segment_time (s),
         settle_timeout (s), settle_velocity (rad/s), stall_time (s; the settle phase also ends after
