@@ -142,6 +142,24 @@ def test_stalled_arm_ends_the_settle_phase_with_the_same_outcome():
         sim.DualPandaScene().execute_keyposes(np.concatenate([into_table, into_table]), stall_time=-1)
 
 
+@pytest.mark.parametrize("goal", [[0.45, 0.3, 0.35], [0.35, 0.45, 0.2]])
+def test_cartesian_paths_time_each_interval_by_its_own_joints(goal):
+    """Per-interval timing (default) is shorter than uniform waypoint timing (the reference) on
+    paths whose joint motion is uneven, and the TCP still reaches the goal on the straight line."""
+    steps = {}
+    for uniform in (True, False):
+        d = sim.DualPandaScene()
+        a = d.left.tcp_pose()[:3, 3]
+        r = d.execute_keyposes(pair(d, "left", kp(goal, 1)), cartesian=True, uniform_path_timing=uniform,
+                               record_every=2)
+        assert r.success
+        p, b = r.trajectory[:, 1:4], np.asarray(goal)
+        s = np.clip((p - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1)
+        assert np.max(np.linalg.norm(p - (a + s[:, None] * (b - a)), axis=1)) < 0.01
+        steps[uniform] = r.segments[0].move_steps
+    assert steps[False] < 0.95 * steps[True], steps
+
+
 def test_synchronised_arrival_and_cartesian_line(scene):
     d = scene
     goal_l, goal_r = np.array([0.6, 0.1, 0.15]), np.array([0.35, -0.37, 0.42])
