@@ -1,5 +1,5 @@
 # energyaction — two commands do everything on a fresh Debian 12 machine:
-#   make demo   runs the analytic composition demo (the bimanual main job is `energyaction demo`)
+#   make demo   the main job: collect, pre-train, transfer to 3 bimanual tasks, evaluate (energyaction demo)
 #   make test   installs what is missing, builds, and runs the C++ and Python tests
 PYTHON    ?= python3
 PIP       ?= $(PYTHON) -m pip
@@ -12,7 +12,7 @@ SYS_PKGS  := cmake g++ make pkg-config libbullet-dev liburdfdom-dev libeigen3-de
              ninja-build python3-dev python3-venv
 TORCH_PIN ?= torch==2.13.0
 
-.PHONY: all sysdeps sysdeps-viewer pydeps install venv demo test test-cpp test-python test-fuzz bench clean
+.PHONY: all sysdeps sysdeps-viewer pydeps install venv demo test test-cpp test-python test-fuzz bench bench-quick clean
 
 all: install
 
@@ -78,10 +78,16 @@ test-fuzz: venv
 	cd tests/fuzz && env -u ENERGYACTION_CORE_DIR -u PYTHONPATH FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) \
 	  $(abspath $(VENV))/bin/python -m pytest -q -rs --durations=10 -p no:cacheprovider test_fuzz.py
 
-test: test-cpp test-python test-fuzz
+test: test-cpp test-python test-fuzz bench-quick
 
+# Benchmarks import the installed package; EA_BENCH_DEV=1 uses python/ and build/dev/core (or
+# ENERGYACTION_CORE_DIR) instead. bench-quick runs each one once with tiny sizes (part of `make test`).
 bench: install
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PYTHON) $$b || exit 1; done
+
+bench-quick: venv
+	@t0=$$(date +%s); for b in benchmarks/bench_*.py; do echo "== $$b (BENCH_QUICK=1)"; \
+	  env -u ENERGYACTION_CORE_DIR -u PYTHONPATH BENCH_QUICK=1 $(abspath $(VENV))/bin/python $$b || exit 1; done; echo "bench-quick: $$(( $$(date +%s) - t0 )) s"
 
 clean:
 	rm -rf build

@@ -288,27 +288,43 @@ constexpr double kMinJerkPeak = 1.875;
 
 struct ArmPlan {
   bool failed = false;                                     // IK failed: hold still
-  std::vector<Eigen::Matrix<double, 7, 1>> waypoints;      // q at s = k / (n - 1)
+  std::vector<Eigen::Matrix<double, 7, 1>> waypoints;      // q at path parameter knots[k]
+  std::vector<double> knots;                               // increasing, 0 .. 1 (empty: uniform k / (n - 1))
   Eigen::Isometry3d target = Eigen::Isometry3d::Identity();
   double g = 1.0;
   int held = -1;
   double peak_force = 0.0;  // max contact force on the arm (not with its held object) during the motion
 };
 
-// q(s) and dq/ds along a piecewise-linear joint path.
-void sample_path(const std::vector<Eigen::Matrix<double, 7, 1>>& w, double s, Eigen::Matrix<double, 7, 1>& q,
-                 Eigen::Matrix<double, 7, 1>& dq_ds) {
+// q(s) and dq/ds along a piecewise-linear joint path (waypoint k at knots[k], or k / n without knots).
+void sample_path(const std::vector<Eigen::Matrix<double, 7, 1>>& w, const std::vector<double>& knots, double s,
+                 Eigen::Matrix<double, 7, 1>& q, Eigen::Matrix<double, 7, 1>& dq_ds) {
   const int n = static_cast<int>(w.size()) - 1;
   if (n <= 0) {
     q = w.front();
     dq_ds.setZero();
     return;
   }
-  const double x = std::clamp(s, 0.0, 1.0) * n;
-  const int k = std::min(static_cast<int>(std::floor(x)), n - 1);
-  const double f = x - k;
+  s = std::clamp(s, 0.0, 1.0);
+  if (knots.empty()) {
+    const double x = s * n;
+    const int k = std::min(static_cast<int>(std::floor(x)), n - 1);
+    const double f = x - k;
+    q = w[k] + f * (w[k + 1] - w[k]);
+    dq_ds = n * (w[k + 1] - w[k]);
+    return;
+  }
+  const int k = std::clamp(static_cast<int>(std::upper_bound(knots.begin(), knots.end(), s) - knots.begin()) - 1, 0,
+                           n - 1);
+  const double width = knots[k + 1] - knots[k];
+  if (width <= 0) {  // a waypoint interval without motion
+    q = w[k + 1];
+    dq_ds.setZero();
+    return;
+  }
+  const double f = std::clamp((s - knots[k]) / width, 0.0, 1.0);
   q = w[k] + f * (w[k + 1] - w[k]);
-  dq_ds = n * (w[k + 1] - w[k]);
+  dq_ds = (w[k + 1] - w[k]) / width;
 }
 
 }  // namespace
@@ -329,6 +345,8 @@ ExecutionReport DualPandaScene::execute_keyposes(const Eigen::Ref<const RowMatri
   require(opt.min_segment_time >= 0 && std::isfinite(opt.min_segment_time), "min_segment_time", "expected >= 0 s");
   require(opt.settle_timeout >= 0 && std::isfinite(opt.settle_timeout), "settle_timeout", "expected >= 0 s");
   require(opt.gripper_timeout >= 0 && std::isfinite(opt.gripper_timeout), "gripper_timeout", "expected >= 0 s");
+  require(opt.stall_time >= 0 && std::isfinite(opt.stall_time), "stall_time", "expected >= 0 s");
+  require(opt.rest_speed > 0 && std::isfinite(opt.rest_speed), "rest_speed", "expected > 0 m/s");
   require(opt.cartesian_step > 0 && std::isfinite(opt.cartesian_step), "cartesian_step", "expected > 0 m");
   require(opt.position_tolerance > 0 && opt.orientation_tolerance > 0, "position_tolerance",
           "tolerances must be positive");
@@ -373,6 +391,12 @@ ExecutionReport DualPandaScene::execute_keyposes(const Eigen::Ref<const RowMatri
     if (opt.record_every > 0 && report.steps % opt.record_every == 0) record();
   };
 
+  // Bodies other than the arms and the table that can move (free bodies, articulated objects).
+  std::vector<int> movable_others;
+  for (int id : scene_.body_ids()) {
+    if (is_arm_body(id) || id == table_id_) continue;
+    if (!scene_.is_fixed_base(id) || scene_.joint_velocities(id).size() > 0) movable_others.push_back(id);
+  }
   std::array<bool, 2> all_reached{{true, true}};
   for (Eigen::Index r = 0; r < keyposes.rows(); ++r) {
     SegmentReport seg;
@@ -426,14 +450,35 @@ ExecutionReport DualPandaScene::execute_keyposes(const Eigen::Ref<const RowMatri
     // ---- synchronised duration: the slower arm sets it
     double duration = opt.min_segment_time;
     for (int i = 0; i < 2; ++i) {
-      const ArmPlan& p = plans[i];
+      ArmPlan& p = plans[i];
       const int n = static_cast<int>(p.waypoints.size()) - 1;
+      // time of each waypoint interval at the velocity limits (its fastest joint at v)
+      std::vector<double> interval(static_cast<size_t>(std::max(n, 0)), 0.0);
       for (int k = 0; k < n; ++k)
         for (int j = 0; j < 7; ++j) {
           const double vmax = scene_.joint_info(arms_[i].body_id_, arms_[i].arm_joints_[j]).max_velocity;
           const double v = (vmax > 0 ? vmax : 2.0) * opt.velocity_scale;
-          duration = std::max(duration, kMinJerkPeak * n * std::abs(p.waypoints[k + 1][j] - p.waypoints[k][j]) / v);
+          interval[k] = std::max(interval[k], std::abs(p.waypoints[k + 1][j] - p.waypoints[k][j]) / v);
         }
+      double total = 0;
+      for (double t : interval) total += t;
+      if (opt.uniform_path_timing || n <= 1 || total <= 0) {
+        // (evaluated as before the per-interval timing, so that the reference stays bit-identical)
+        for (int k = 0; k < n; ++k)
+          for (int j = 0; j < 7; ++j) {
+            const double vmax = scene_.joint_info(arms_[i].body_id_, arms_[i].arm_joints_[j]).max_velocity;
+            const double v = (vmax > 0 ? vmax : 2.0) * opt.velocity_scale;
+            duration = std::max(duration, kMinJerkPeak * n * std::abs(p.waypoints[k + 1][j] - p.waypoints[k][j]) / v);
+          }
+      } else {
+        // path parameter = fraction of the time at the limits: the minimum-jerk peak rate 1.875 / T
+        // of that parameter keeps every joint within v
+        p.knots.assign(1, 0.0);
+        double cum = 0;
+        for (double t : interval) p.knots.push_back((cum += t) / total);
+        p.knots.back() = 1.0;
+        duration = std::max(duration, kMinJerkPeak * total);
+      }
     }
     // ---- move
     const int move_steps = static_cast<int>(std::ceil(duration / dt - 1e-9));
@@ -442,11 +487,12 @@ ExecutionReport DualPandaScene::execute_keyposes(const Eigen::Ref<const RowMatri
       const double sigma = min_jerk(tau), rate = min_jerk_rate(tau) / duration;
       for (int i = 0; i < 2; ++i) {
         Eigen::Matrix<double, 7, 1> q, dq;
-        sample_path(plans[i].waypoints, sigma, q, dq);
+        sample_path(plans[i].waypoints, plans[i].knots, sigma, q, dq);
         arms_[i].set_joint_targets(q, dq * rate);
       }
       tick();
     }
+    seg.move_steps = move_steps;
     // ---- settle at the goal
     for (int i = 0; i < 2; ++i) arms_[i].set_joint_targets(plans[i].waypoints.back());
     const int settle_max = static_cast<int>(std::ceil(opt.settle_timeout / dt));
@@ -455,7 +501,30 @@ ExecutionReport DualPandaScene::execute_keyposes(const Eigen::Ref<const RowMatri
       return arms_[i].joint_velocities().cwiseAbs().maxCoeff() < opt.settle_velocity &&
              e.cwiseAbs().maxCoeff() < opt.joint_tolerance;
     };
-    for (int s = 0; s < settle_max && !(settled(0) && settled(1)); ++s) tick();
+    // Everything at rest: the arms stopped (short of the goal) and no other body moves.
+    auto at_rest = [&]() {
+      for (const Arm& a : arms_)
+        if (a.joint_velocities().cwiseAbs().maxCoeff() >= opt.settle_velocity) return false;
+      for (int id : movable_others) {
+        if (!scene_.is_fixed_base(id) && scene_.base_velocity(id).cwiseAbs().maxCoeff() >= opt.rest_speed) return false;
+        const Eigen::VectorXd qd = scene_.joint_velocities(id);
+        if (qd.size() > 0 && qd.cwiseAbs().maxCoeff() >= opt.rest_speed) return false;
+      }
+      return true;
+    };
+    const int stall_steps = opt.stall_time > 0 ? std::max(1, static_cast<int>(std::ceil(opt.stall_time / dt - 1e-9))) : 0;
+    int still = 0;
+    for (int s = 0; s < settle_max && !(settled(0) && settled(1)); ++s) {
+      if (stall_steps > 0) {
+        still = at_rest() ? still + 1 : 0;
+        if (still >= stall_steps) {
+          seg.stalled = true;
+          break;
+        }
+      }
+      tick();
+      ++seg.settle_steps;
+    }
     // ---- evaluate
     for (int i = 0; i < 2; ++i) {
       ArmSegmentResult& res = seg.arms[i];
@@ -486,6 +555,7 @@ ExecutionReport DualPandaScene::execute_keyposes(const Eigen::Ref<const RowMatri
       int calm = 0;
       for (int s = 0; s < max_steps; ++s) {
         tick();
+        ++seg.gripper_steps;
         double v = 0;
         for (const Arm& a : arms_) {
           const Eigen::VectorXd qd = scene_.joint_velocities(a.body_id_);
