@@ -63,7 +63,7 @@ def test_config_errors_name_the_key(tmp_path, capsys):
         read_config_file(tmp_path / "missing.toml")
     with pytest.raises(ValueError, match="expected a .toml"):
         read_config_file(tmp_path / "x.json")
-    assert cli.main(["experiment", "--config", str(tmp_path / "missing.toml")]) == 2
+    assert cli.main(["experiment", "--config", str(tmp_path / "missing.toml")]) == 1   # an I/O failure (README "Errors": exit 1)
     assert "missing.toml" in capsys.readouterr().err
     with pytest.raises(ValueError, match="gamma_max: expected a number"):
         dataclass_from_mapping(ExperimentConfig, {"bimanual_tasks": ["x"], "gamma_max": "high"})

@@ -78,7 +78,7 @@ def test_cli_unexpected_errors_have_no_traceback(tmp_path, monkeypatch):
     parser = cli.build_parser()
     args = parser.parse_args(["demo-analytic", "--out", str(tmp_path)])
     args.func = boom
-    monkeypatch.setattr(cli, "build_parser", lambda: type("P", (), {"parse_args": lambda self, a: args})())
+    monkeypatch.setattr(cli, "build_parser", lambda argv=None: type("P", (), {"parse_args": lambda self, a: args})())
     assert cli.main([]) == 1
 
 

@@ -60,6 +60,7 @@ def test_mismatched_kinds_raise(stage2, tmp_path):
     lying = tmp_path / "s2"
     shutil.copytree(stage2, lying)
     shutil.copy(lying / "left_flow.pt", lying / "left_ddim.pt")          # a file named ddim holding flow
+    (lying / "manifest.json").unlink(missing_ok=True)   # else the folder's manifest rejects the new file first
     with pytest.raises(ValueError, match="holds a flow policy, not the ddim policy"):
         ModelSet.for_method(lying, "full[ddim+flow]")
 
