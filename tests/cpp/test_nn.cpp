@@ -14,11 +14,19 @@
 // Every heap allocation of this process goes through malloc/calloc/realloc (operator new and
 // Eigen's aligned_malloc call malloc), so counting them here catches any allocation made by
 // the library on the batch-1 path.
+// Sanitizer builds (make test-asan) own malloc: replacing it there runs this code before the
+// sanitizer runtime is initialised, so the counting hook (and the test using it) is compiled out.
+#if defined(__SANITIZE_ADDRESS__)
+#define EA_COUNT_ALLOCATIONS 0
+#else
+#define EA_COUNT_ALLOCATIONS 1
+#endif
+static std::atomic<long> g_allocations{0};
+static std::atomic<bool> g_counting{false};
+#if EA_COUNT_ALLOCATIONS
 extern "C" void* __libc_malloc(std::size_t);
 extern "C" void* __libc_calloc(std::size_t, std::size_t);
 extern "C" void* __libc_realloc(void*, std::size_t);
-static std::atomic<long> g_allocations{0};
-static std::atomic<bool> g_counting{false};
 extern "C" void* malloc(std::size_t n) {
   if (g_counting.load(std::memory_order_relaxed)) ++g_allocations;
   return __libc_malloc(n);
@@ -31,6 +39,7 @@ extern "C" void* realloc(void* p, std::size_t n) {
   if (g_counting.load(std::memory_order_relaxed)) ++g_allocations;
   return __libc_realloc(p, n);
 }
+#endif
 
 namespace {
 
@@ -326,6 +335,7 @@ TEST(NN, VjpThroughEveryLayerTypeAndSharedTensors) {
 // ---------------------------------------------------------------- allocation-free batch-1 path
 
 TEST(NN, ForwardOneDoesNotAllocate) {
+  if (!EA_COUNT_ALLOCATIONS) GTEST_SKIP() << "allocation counting replaces malloc: not under a sanitizer";
   // The counter itself works.
   g_allocations = 0;
   g_counting = true;
