@@ -12,7 +12,7 @@ SYS_PKGS  := cmake g++ make pkg-config libbullet-dev liburdfdom-dev libeigen3-de
              ninja-build python3-dev python3-venv
 TORCH_PIN ?= torch==2.13.0
 
-.PHONY: all sysdeps sysdeps-viewer pydeps install venv demo test test-cpp test-python test-fuzz bench bench-quick clean
+.PHONY: all sysdeps sysdeps-viewer pydeps install venv demo test test-cpp test-python test-fuzz test-asan bench bench-quick clean
 
 all: install
 
@@ -78,7 +78,20 @@ test-fuzz: venv
 	cd tests/fuzz && env -u ENERGYACTION_CORE_DIR -u PYTHONPATH FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) \
 	  $(abspath $(VENV))/bin/python -m pytest -q -rs --durations=10 -p no:cacheprovider test_fuzz.py
 
-test: test-cpp test-python test-fuzz bench-quick
+# The C++ tests under AddressSanitizer + UndefinedBehaviorSanitizer, LeakSanitizer on (leaks of
+# every scene/renderer/network a test creates and destroys fail that test at exit), in their own
+# build folder at -O1. About 8 min of build on 2 cores from scratch, 1 min of tests.
+ASAN_BUILD ?= build/cpp-asan
+SANITIZE   := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined
+test-asan: sysdeps
+	cmake -S . -B $(ASAN_BUILD) -G Ninja -DEA_BUILD_TESTS=ON -DEA_BUILD_PYTHON=OFF -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+	  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" -DCMAKE_CXX_FLAGS="$(SANITIZE)" \
+	  -DCMAKE_EXE_LINKER_FLAGS="$(SANITIZE)" -DCMAKE_SHARED_LINKER_FLAGS="$(SANITIZE)"
+	cmake --build $(ASAN_BUILD) -j $(JOBS)
+	cd $(ASAN_BUILD) && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+	  ctest --output-on-failure -j $(JOBS)
+
+test: test-cpp test-python test-fuzz bench-quick test-asan
 
 # Benchmarks import the installed package; EA_BENCH_DEV=1 uses python/ and build/dev/core (or
 # ENERGYACTION_CORE_DIR) instead. bench-quick runs each one once with tiny sizes (part of `make test`).
