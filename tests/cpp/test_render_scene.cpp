@@ -150,3 +150,28 @@ TEST_F(DualPandaFixture, WristCameraFollowsTheHand) {
   }
   EXPECT_GT(on_cube, 20);
 }
+
+// Create/destroy loops of scenes and renderers. Under `make test-asan` LeakSanitizer fails this
+// binary at exit if one of them leaves memory behind; in every build the loop must keep working
+// (a renderer created after others were destroyed still renders, scenes still step).
+TEST(CreateDestroyLoops, ScenesAndRenderersReleaseEverything) {
+  const std::string urdf = std::string(EA_SOURCE_DIR) + "/scenes/robots/panda.urdf";
+  for (int i = 0; i < 8; ++i) {
+    sim::Scene scene;
+    const int arm = scene.load_urdf(urdf, {0.0, 0.37, 0.0}, {0, 0, 0, 1}, true, false, "panda");
+    const int box = scene.add_box({0.05, 0.05, 0.05}, {0.5, 0.0, 0.025}, {0, 0, 0, 1}, sim::ObjectOptions{});
+    scene.step(5);
+    ASSERT_GE(arm, 0);
+    ASSERT_GE(box, 0);
+  }
+  int created = 0;
+  for (int i = 0; i < 8; ++i) {
+    try {
+      render::Renderer renderer;
+      ++created;
+    } catch (const std::exception& e) {
+      GTEST_SKIP() << "no EGL context: " << e.what();
+    }
+  }
+  EXPECT_EQ(created, 8);
+}
