@@ -6,6 +6,7 @@ option(EA_BUILD_PYTHON "Build the Python extension energyaction._core" ON)
 option(EA_BUILD_TESTS  "Build the GoogleTest C++ tests" OFF)
 option(EA_WITH_EGL     "Build headless EGL cameras (OpenGL 4.5 via EGL)" ON)
 option(EA_BULLET_DOUBLE "Use Bullet's double-precision build (same as pybullet)" ON)
+option(EA_PORTABLE     "Build without -march=x86-64-v3 (AVX2/FMA), for CPUs older than about 2013" OFF)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)

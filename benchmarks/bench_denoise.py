@@ -25,17 +25,25 @@ its samples are checked against the C++ ones. A second PyTorch variant batches e
 conditional and unconditional rows into one forward call (3 network calls per step instead of
 5), as CFG implementations often do.
 
+Busy core (``--busy``, default on): the batch-1 rows of both C++ configurations are timed again,
+interleaved, while a ``python -c 'while True: pass'`` subprocess keeps one core busy, so the
+figure shows what the helper thread costs or buys when the other core is taken.
+
 Run: ``python benchmarks/bench_denoise.py`` (installed package; ``EA_BENCH_DEV=1`` for the development
 tree and its build/dev core, ``BENCH_QUICK=1`` for a seconds-long smoke run, see benchmarks/_bench.py). Prints µs/action for each, the ratios, and batch-256
-throughput. Goals (2-core dev machine):
->= 10x faster than PyTorch eager and <= 200 µs per action (C++ default vs the faster PyTorch eager).
+throughput. Goals (issue 16, 2-core machine):
+batch 1: <= 100 µs per action and >= 10x PyTorch eager (C++ default vs the faster PyTorch eager),
+single-threaded <= 150 µs; with the other core busy the default no slower than single-threaded;
+batch 256: >= 4x PyTorch eager.
 """
 from __future__ import annotations
 
 import argparse
 import math
 import os
+import platform
 import statistics
+import subprocess
 import sys
 import time
 
@@ -114,6 +122,18 @@ class TorchComposed:
         return x
 
 
+def cpu_model() -> str:
+    """CPU model name (lscpu's "Model name"), for the figures' machine."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
 def time_per_call(fn, calls, repeats):
     """Median wall time of one call (µs) over calls * repeats individually timed calls (robust to
     preemption on a shared machine)."""
@@ -131,10 +151,12 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--calls", type=int, default=200, help="calls per timing repeat (batch 1)")
     ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--busy", type=int, default=1, help="1: also time batch 1 with one core kept busy")
     args = ap.parse_args(argv)
     if _bench.QUICK:
         args.calls, args.repeats = 2, 1
     print(_bench.describe())
+    print(f"machine: {cpu_model()}, {os.cpu_count()} cores")
 
     import torch
 
@@ -225,8 +247,29 @@ def main(argv=None):
     print(f"  ratio PyTorch eager / C++ single thread                    {statistics.median(ratios_1t):9.1f}x")
     print(f"  ratio PyTorch batched-CFG / C++ default                    {med['torch_batched'] / med['cpp']:9.1f}x")
     print(f"  [info] C++ default prior (10 MLP evaluations/action)       {med['cpp_default_prior']:9.1f}")
-    met = ratio >= 10 and med["cpp"] <= 200
-    print(f"  goal >= 10x and <= 200 µs/action (C++ default vs PyTorch eager): {'met' if met else 'NOT met'}")
+    met = ratio >= 10 and med["cpp"] <= 100
+    print(f"  goal >= 10x and <= 100 µs/action (C++ default vs PyTorch eager): {'met' if met else 'NOT met'}")
+    print(f"  goal single-threaded <= 150 µs/action: {'met' if med['cpp_1t'] <= 150 else 'NOT met'}")
+
+    if args.busy:
+        # One core kept busy by another process: the default (helper thread) against single-threaded.
+        burner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+        try:
+            time.sleep(0.2)
+            busy = {"cpp": [], "cpp_1t": []}
+            for _ in range(args.repeats):
+                for k in busy:
+                    busy[k].append(time_per_call(runs[k], args.calls, 1))
+        finally:
+            burner.kill()
+            burner.wait()
+        b_par, b_one = statistics.median(busy["cpp"]), statistics.median(busy["cpp_1t"])
+        per_repeat = [p / o for p, o in zip(busy["cpp"], busy["cpp_1t"])]
+        print(f"\nbatch 1 with one core busy (a 'while True: pass' process; {args.repeats} interleaved repeats)")
+        print(f"  C++ core, default (helper thread)   {b_par:9.1f}   (range {min(busy['cpp']):.1f}-{max(busy['cpp']):.1f})")
+        print(f"  C++ core, single thread             {b_one:9.1f}   (range {min(busy['cpp_1t']):.1f}-{max(busy['cpp_1t']):.1f})")
+        print(f"  default / single thread             {b_par / b_one:9.2f}x  (range {min(per_repeat):.2f}-{max(per_repeat):.2f}; "
+              f"goal <= 1: the helper costs nothing)")
 
     B = 256
     xb = rng.standard_normal((B, PRIOR_DIM))
@@ -254,7 +297,7 @@ def main(argv=None):
     print(f"  C++ core, 1 thread        {B / cpp_b1 * 1e6:12.0f}   ({cpp_b1 / B:.1f} µs/action)")
     print(f"  PyTorch eager ({n_b} thr)     {B / t_b * 1e6:12.0f}   ({t_b / B:.1f} µs/action)")
     print(f"  PyTorch batched CFG ({n_bb} thr) {B / t_bb * 1e6:9.0f}   ({t_bb / B:.1f} µs/action)")
-    print(f"  ratio C++ / PyTorch eager {t_b / cpp_b:.2f}x")
+    print(f"  ratio C++ / PyTorch eager {t_b / cpp_b:.2f}x   (goal >= 4x: {'met' if t_b / cpp_b >= 4 else 'NOT met'})")
     print(f"\nload average (1 min): {load_before:.2f} before the run, {os.getloadavg()[0]:.2f} after it "
           f"(this benchmark itself adds up to 2), on {os.cpu_count()} cores")
     return 0

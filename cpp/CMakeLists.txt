@@ -3,6 +3,28 @@
 # scikit-build-core clears <build>/CMakeFiles and the cache whenever pip's isolated build
 # environment moves (every plain `pip install .`), and objects kept here survive that, so a
 # reinstall recompiles only what changed.
+include(CheckCXXCompilerFlag)
+check_cxx_compiler_flag(-march=x86-64-v3 EA_HAS_V3)
+# Warnings and the instruction set of every energyaction library (the same flags everywhere, so a
+# function gives the same floating-point results whichever library it is compiled into).
+function(ea_library_flags target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wno-unused-parameter)
+  if(EA_HAS_V3 AND NOT EA_PORTABLE)
+    # AVX2/FMA: every x86-64 CPU of the last decade. Set -DEA_PORTABLE=ON for older machines.
+    target_compile_options(${target} PUBLIC -march=x86-64-v3)
+  endif()
+endfunction()
+
+# ---------------------------------------------------------------- URDF model (cpp/urdf)
+# The one URDF parser and link-tree model, read by both kinematics (Chain) and sim (Scene): its own
+# library so that neither layer depends on the other for it. Needs no Bullet, OpenCV or EGL.
+file(GLOB EA_URDF_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/cpp/urdf/*.cpp)
+add_library(energyaction_urdf STATIC ${EA_URDF_SOURCES})
+target_include_directories(energyaction_urdf PUBLIC ${CMAKE_SOURCE_DIR}/cpp)
+target_include_directories(energyaction_urdf SYSTEM PUBLIC ${urdfdom_INCLUDE_DIRS} ${EA_TINYXML_INCLUDE})
+target_link_libraries(energyaction_urdf PUBLIC Eigen3::Eigen ${urdfdom_LIBRARIES} ${EA_TINYXML_LIB})
+ea_library_flags(energyaction_urdf)
+
 # ---------------------------------------------------------------- core library
 # Every subsystem lives in cpp/<subsystem>/ (headers and sources together).
 file(GLOB EA_CORE_SOURCES CONFIGURE_DEPENDS
@@ -23,8 +45,8 @@ endif()
 
 add_library(energyaction_core STATIC ${EA_CORE_SOURCES} ${EA_RENDER_SOURCES})
 target_include_directories(energyaction_core PUBLIC ${CMAKE_SOURCE_DIR}/cpp)
-target_include_directories(energyaction_core SYSTEM PUBLIC ${BULLET_INCLUDE} ${OPENCV_INCLUDE} ${urdfdom_INCLUDE_DIRS})
-target_link_libraries(energyaction_core PUBLIC Eigen3::Eigen ${urdfdom_LIBRARIES} ${EA_TINYXML_LIB} ${EA_BULLET_LIBS} ${EA_OPENCV_LIBS})
+target_include_directories(energyaction_core SYSTEM PUBLIC ${BULLET_INCLUDE} ${OPENCV_INCLUDE})
+target_link_libraries(energyaction_core PUBLIC energyaction_urdf Eigen3::Eigen ${EA_BULLET_LIBS} ${EA_OPENCV_LIBS})
 target_compile_definitions(energyaction_core PUBLIC EA_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 if(EA_BULLET_DOUBLE)
   target_compile_definitions(energyaction_core PUBLIC BT_USE_DOUBLE_PRECISION)
@@ -33,13 +55,7 @@ if(EA_WITH_EGL)
   target_compile_definitions(energyaction_core PUBLIC EA_WITH_EGL=1)
   target_link_libraries(energyaction_core PUBLIC OpenGL::EGL OpenGL::OpenGL)
 endif()
-target_compile_options(energyaction_core PRIVATE -Wall -Wextra -Wno-unused-parameter)
-include(CheckCXXCompilerFlag)
-check_cxx_compiler_flag(-march=x86-64-v3 EA_HAS_V3)
-if(EA_HAS_V3 AND NOT EA_PORTABLE)
-  # AVX2/FMA: every x86-64 CPU of the last decade. Set -DEA_PORTABLE=ON for older machines.
-  target_compile_options(energyaction_core PUBLIC -march=x86-64-v3)
-endif()
+ea_library_flags(energyaction_core)
 
 # ---------------------------------------------------------------- python extension
 if(EA_BUILD_PYTHON)

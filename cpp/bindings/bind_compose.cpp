@@ -54,5 +54,7 @@ void bind_compose(py::module_& m) {
       .def_property("parallel", py::cpp_function(&ComposedField::parallel, release_gil()),
                     py::cpp_function(&ComposedField::set_parallel, release_gil()))
       .def_property_readonly("helper_evaluations", py::cpp_function(&ComposedField::helper_evaluations, release_gil()))
+      // Fixed at construction (no lock): where the prior's network is split between the threads.
+      .def_property_readonly("split_op", &ComposedField::split_op)
       .def_static("default_parallel", &ComposedField::default_parallel);
 }

@@ -219,45 +219,45 @@ void bind_denoise(py::module_& m) {
 
   m.def("sample_flow",
         [](const py::object& field, const ConstRef& x0, const ConstRef& cond, int num_steps, bool use_condition,
-           bool record_trajectory) {
+           bool return_trajectory) {
           const auto f = as_field(field);
           py::gil_scoped_release release;
-          return sample_flow(*f, x0, cond, num_steps, use_condition, record_trajectory);
+          return sample_flow(*f, x0, cond, num_steps, use_condition, return_trajectory);
         },
         py::arg("field"), py::arg("x0"), py::arg("cond"), py::arg("num_steps"), py::arg("use_condition") = true,
-        py::arg("record_trajectory") = false);
+        py::arg("return_trajectory") = false);
   m.def("sample_flow_midpoint",
         [](const py::object& field, const ConstRef& x0, const ConstRef& cond, int num_steps, bool use_condition,
-           bool record_trajectory) {
+           bool return_trajectory) {
           const auto f = as_field(field);
           py::gil_scoped_release release;
-          return sample_flow_midpoint(*f, x0, cond, num_steps, use_condition, record_trajectory);
+          return sample_flow_midpoint(*f, x0, cond, num_steps, use_condition, return_trajectory);
         },
         py::arg("field"), py::arg("x0"), py::arg("cond"), py::arg("num_steps"), py::arg("use_condition") = true,
-        py::arg("record_trajectory") = false);
+        py::arg("return_trajectory") = false);
   m.def("sample_ddim",
         [](const py::object& field, const DiffusionSchedule& schedule, const ConstRef& x0, const ConstRef& cond,
            int num_steps, double eta, const std::string& timestep_spacing, std::uint64_t seed, bool use_condition,
-           bool record_trajectory) {
+           bool return_trajectory) {
           const auto f = as_field(field);
           const TimestepSpacing spacing = parse_timestep_spacing(timestep_spacing);
           py::gil_scoped_release release;
-          return sample_ddim(*f, schedule, x0, cond, num_steps, eta, spacing, seed, use_condition, record_trajectory);
+          return sample_ddim(*f, schedule, x0, cond, num_steps, eta, spacing, seed, use_condition, return_trajectory);
         },
         py::arg("field"), py::arg("schedule"), py::arg("x0"), py::arg("cond"), py::arg("num_steps"),
         py::arg("eta") = 0.0, py::arg("timestep_spacing") = "trailing", py::arg("seed") = 0,
-        py::arg("use_condition") = true, py::arg("record_trajectory") = false);
+        py::arg("use_condition") = true, py::arg("return_trajectory") = false);
   m.def("sample_ddpm",
         [](const py::object& field, const DiffusionSchedule& schedule, const ConstRef& x0, const ConstRef& cond,
            int num_steps, const std::string& timestep_spacing, std::uint64_t seed, bool clip_sample, bool use_condition,
-           bool record_trajectory) {
+           bool return_trajectory) {
           const auto f = as_field(field);
           const TimestepSpacing spacing = parse_timestep_spacing(timestep_spacing);
           py::gil_scoped_release release;
           return sample_ddpm(*f, schedule, x0, cond, num_steps, spacing, seed, clip_sample, use_condition,
-                             record_trajectory);
+                             return_trajectory);
         },
         py::arg("field"), py::arg("schedule"), py::arg("x0"), py::arg("cond"), py::arg("num_steps") = 0,
         py::arg("timestep_spacing") = "trailing", py::arg("seed") = 0, py::arg("clip_sample") = false,
-        py::arg("use_condition") = true, py::arg("record_trajectory") = false);
+        py::arg("use_condition") = true, py::arg("return_trajectory") = false);
 }

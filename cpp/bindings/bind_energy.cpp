@@ -58,6 +58,16 @@ std::string joint_mode_name(JointTermMode mode) {
   return mode == JointTermMode::joint_space ? "joint_space" : "link_distance";
 }
 
+EndEffectorTermMode parse_ee_mode(const std::string& mode) {
+  if (mode == "tcp_distance") return EndEffectorTermMode::tcp_distance;
+  if (mode == "hand_capsules") return EndEffectorTermMode::hand_capsules;
+  throw std::invalid_argument("ee_mode: expected 'tcp_distance' or 'hand_capsules', got '" + mode + "'");
+}
+
+std::string ee_mode_name(EndEffectorTermMode mode) {
+  return mode == EndEffectorTermMode::tcp_distance ? "tcp_distance" : "hand_capsules";
+}
+
 std::shared_ptr<const kinematics::Chain> chain_copy(const py::object& chain, const char* name) {
   if (chain.is_none()) throw std::invalid_argument(std::string(name) + ": expected a kinematic chain, got None");
   if (!py::isinstance<kinematics::Chain>(chain))
@@ -77,6 +87,7 @@ py::dict coordination_dict(const CoordinationEval& ev) {
   d["ik_converged"] = to_numpy(conv);
   d["ik_error"] = to_numpy(ev.ik_error);
   d["link_distance"] = to_numpy(ev.link_distance);
+  d["hand_clearance"] = to_numpy(ev.hand_clearance);
   return d;
 }
 
@@ -148,6 +159,13 @@ void bind_energy(py::module_& m) {
       .def_property(
           "joint_mode", [](const CoordinationParams& p) { return joint_mode_name(p.joint_mode); },
           [](CoordinationParams& p, const std::string& mode) { p.joint_mode = parse_joint_mode(mode); })
+      .def_property(
+          "ee_mode", [](const CoordinationParams& p) { return ee_mode_name(p.ee_mode); },
+          [](CoordinationParams& p, const std::string& mode) { p.ee_mode = parse_ee_mode(mode); })
+      .def_readwrite("d_hand", &CoordinationParams::d_hand)
+      .def_readwrite("hand_half_width", &CoordinationParams::hand_half_width)
+      .def_readwrite("hand_radius", &CoordinationParams::hand_radius)
+      .def_readwrite("hand_offset", &CoordinationParams::hand_offset)
       .def_readwrite("sync_eps", &CoordinationParams::sync_eps)
       .def_readwrite("distance_eps", &CoordinationParams::distance_eps)
       .def_readwrite("lam", &CoordinationParams::lam)
@@ -158,6 +176,14 @@ void bind_energy(py::module_& m) {
       .def_readwrite("ik_damping", &CoordinationParams::ik_damping)
       .def_readwrite("pinv_damping", &CoordinationParams::pinv_damping)
       .def("validate", &CoordinationParams::validate);
+
+  m.def(
+      "hand_clearance",
+      [](const ConstRef& action, const CoordinationParams& params) {
+        return Eigen::VectorXd(hand_clearance(action, params));
+      },
+      py::arg("action"), py::arg("params"),
+      "Hand-capsule clearance (m) of B bimanual actions (B×16), params' hand geometry.");
 
   py::class_<CoordinationEnergy, std::shared_ptr<CoordinationEnergy>>(m, "CoordinationEnergy")
       .def(py::init([](const CoordinationParams& params, const py::object& left_chain, const py::object& right_chain,
@@ -249,13 +275,21 @@ void bind_energy(py::module_& m) {
 
   // ---------------------------------------------------------------- guidance
   py::class_<GammaSchedule>(m, "GammaSchedule")
-      .def(py::init([](double gamma_max, double power, double s_start, double s_end, double max_norm) {
+      .def(py::init([](double gamma_max, double power, double s_start, double s_end, double max_norm,
+                       const std::vector<double>& fixed_weights) {
              GammaSchedule g{gamma_max, power, s_start, s_end, max_norm};
+             if (static_cast<int>(fixed_weights.size()) != kNumTerms)
+               throw std::invalid_argument("fixed_weights: expected " + std::to_string(kNumTerms) + " values, got " +
+                                           std::to_string(fixed_weights.size()));
+             std::copy(fixed_weights.begin(), fixed_weights.end(), g.fixed_weights.begin());
              g.validate();
              return g;
            }),
            py::arg("gamma_max") = 1.0, py::arg("power") = 2.0, py::arg("s_start") = 0.0, py::arg("s_end") = 1.0,
-           py::arg("max_norm") = 1.0)
+           py::arg("max_norm") = 1.0, py::arg("fixed_weights") = std::vector<double>(kNumTerms, 0.0))
+      .def_property_readonly("fixed_weights", [](const GammaSchedule& g) {
+        return std::vector<double>(g.fixed_weights.begin(), g.fixed_weights.end());
+      })
       .def_readonly("gamma_max", &GammaSchedule::gamma_max)
       .def_readonly("power", &GammaSchedule::power)
       .def_readonly("s_start", &GammaSchedule::s_start)

@@ -7,6 +7,7 @@
 #include "common/types.hpp"
 #include "bindings/pose_arrays.hpp"
 #include "kinematics/chain.hpp"
+#include "urdf/model.hpp"
 
 namespace py = pybind11;
 using namespace ea::kinematics;
@@ -58,11 +59,26 @@ py::dict capsules_to_dict(const std::vector<C>& caps) {
 void bind_kinematics(py::module_& m) {
   m.doc() = "Serial kinematic chains from URDF: FK, Jacobians, damped-least-squares IK, link capsules";
 
-  py::enum_<JointType>(m, "JointType")
+  // The URDF model (cpp/urdf) is shared by kinematics and sim; its Python-side pieces are bound
+  // here, in the first submodule, and the sim module re-exports them.
+  py::enum_<JointType>(m, "JointType", "URDF joint type (shared with energyaction._core.sim.JointType)")
+      .value("fixed", JointType::Fixed)
       .value("revolute", JointType::Revolute)
       .value("continuous", JointType::Continuous)
-      .value("prismatic", JointType::Prismatic)
-      .value("fixed", JointType::Fixed);
+      .value("prismatic", JointType::Prismatic);
+  // A bad URDF or mesh file raises energyaction.errors.FileFormatError (a ValueError; README "Errors").
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const ea::urdf::FileFormatError& e) {
+      py::object type = py::reinterpret_borrow<py::object>(PyExc_ValueError);
+      try {
+        type = py::module_::import("energyaction.errors").attr("FileFormatError");
+      } catch (py::error_already_set&) {  // _core used without the package: a plain ValueError
+      }
+      PyErr_SetString(type.ptr(), e.what());
+    }
+  });
 
   py::class_<IkOptions>(m, "IkOptions", "Options of Chain.ik (see chain.hpp for meaning and units)")
       .def(py::init<>())

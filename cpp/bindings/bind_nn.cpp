@@ -79,6 +79,8 @@ using ConstVecRef = Eigen::Ref<const Eigen::VectorXf>;
 }  // namespace
 
 void bind_nn(py::module_& m) {
+  m.def("kernel_isa", &ea::nn::kernel_isa,
+        "Instruction set of the MLP kernels: 'avx2-fma' (default x86-64-v3 build) or 'generic'.");
   m.doc() = "float32 MLP runtime (Eigen): layer-spec networks f(x, t, cond), batched forward, "
             "allocation-free batch-1 forward, input VJP";
 

@@ -9,7 +9,7 @@
 #include "common/types.hpp"
 #include "sim/dual_panda.hpp"
 #include "sim/scene.hpp"
-#include "sim/urdf.hpp"
+#include "urdf/model.hpp"
 
 namespace py = pybind11;
 using namespace ea::sim;
@@ -72,11 +72,8 @@ const char* shape_name(ShapeType t) {
 void bind_sim(py::module_& m) {
   m.doc() = "Bullet (btMultiBodyDynamicsWorld) scene, dual-Panda scene, keypose executor";
 
-  py::enum_<JointType>(m, "JointType")
-      .value("Fixed", JointType::Fixed)
-      .value("Revolute", JointType::Revolute)
-      .value("Continuous", JointType::Continuous)
-      .value("Prismatic", JointType::Prismatic);
+  // The URDF model's enum, bound once in bind_kinematics (module.cpp binds kinematics first).
+  m.attr("JointType") = py::detail::get_type_handle(typeid(JointType), /*throw_if_missing=*/true);
   py::enum_<ControlMode>(m, "ControlMode")
       .value("None_", ControlMode::None)
       .value("Position", ControlMode::Position)

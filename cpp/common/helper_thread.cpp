@@ -3,21 +3,8 @@
 #include <unistd.h>
 
 #include <chrono>
-#if defined(__x86_64__) || defined(__i386__)
-#include <immintrin.h>
-#endif
 
 namespace ea {
-
-namespace {
-inline void cpu_relax() {
-#if defined(__x86_64__) || defined(__i386__)
-  _mm_pause();
-#else
-  std::this_thread::yield();
-#endif
-}
-}  // namespace
 
 HelperThread::HelperThread() : owner_pid_(static_cast<long>(::getpid())), thread_([this] { loop(); }) {}
 
@@ -46,6 +33,22 @@ bool HelperThread::spin_until(Ready&& ready) const {
     const auto now = Clock::now();
     if (now >= deadline) return ready();
     if (now >= polite) std::this_thread::yield();  // let other runnable threads have this core
+  }
+}
+
+long long HelperThread::now_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+void HelperThread::record(bool on_helper, long long side_ns, long long wait_ns) {
+  if (on_helper && wait_ns <= side_ns) {
+    strikes_ = 0;
+    return;
+  }
+  if (++strikes_ >= kStrikes) {
+    strikes_ = 0;
+    backoff_ = kBackoffRuns;
   }
 }
 
@@ -89,11 +92,13 @@ void HelperThread::loop() {
     if (stop_.load(std::memory_order_acquire)) return;
     int expected = kPosted;
     if (!state_.compare_exchange_strong(expected, kRunning, std::memory_order_acq_rel)) continue;  // taken back
+    const long long t0 = now_ns();
     try {
       task_(ctx_);
     } catch (...) {
       error_ = std::current_exception();
     }
+    last_task_ns_ = now_ns() - t0;
     tasks_on_helper_.fetch_add(1, std::memory_order_relaxed);
     state_.store(kDone, std::memory_order_release);
     { const std::lock_guard<std::mutex> lock(mutex_); }

@@ -19,9 +19,12 @@ namespace ea::compose {
 /// same combination holds for them. use_condition = false returns the prior alone.
 ///
 /// Parallel evaluation (default on multi-core machines): the right arm runs on a persistent helper
-/// thread (HelperThread) while the calling thread runs the prior and the left arm, so each core
-/// keeps its networks' weights in its own cache across denoising steps. The combination is done
-/// afterwards in the same order, so results are bit-identical to the sequential path. It is used
+/// thread (HelperThread) while the calling thread runs the prior and the left arm. When the prior
+/// is a FlowPolicy, its network is split in two stages (split_op()): the calling thread runs the
+/// first ops and the left arm, the helper the right arm and then the prior's remaining ops, so the
+/// two threads stream about the same weight bytes. The combination is done afterwards in the same
+/// order, and each part is the same code as the whole, so results are bit-identical to the
+/// sequential path. It is used
 /// only when right is a different object from left (otherwise they would serialise on
 /// the field's own lock). Exceptions of either side are rethrown on the caller (the caller's side
 /// first). Fields implemented in Python reacquire the GIL themselves and every Python entry point
@@ -56,6 +59,11 @@ class ComposedField : public denoise::Field {
   void set_parallel(bool parallel);
   /// Right-arm evaluations that ran on the helper thread so far (0 when sequential).
   long helper_evaluations() const;
+  /// Op index where the prior's network is split between the threads (-1: no staged prior, i.e.
+  /// no prior or a prior that is not a FlowPolicy). Ops [0, split_op()) run with the left arm.
+  int split_op() const;
+
+  class PriorStages;  ///< the prior's staged evaluation (internal)
 
  private:
   /// Runs left_task() (and the prior) here and right_task() on the helper when parallel applies,
@@ -72,6 +80,7 @@ class ComposedField : public denoise::Field {
   mutable std::unique_ptr<HelperThread> helper_;  // started on first parallel evaluation
   long helper_evaluations_done_ = 0;               // by helpers stopped by set_parallel(false)
   mutable denoise::FieldEval left_c_, left_u_, right_c_, right_u_, prior_eval_;
+  std::unique_ptr<PriorStages> stages_;  // FlowPolicy prior: its two stages (scratch of its own)
 };
 
 }  // namespace ea::compose

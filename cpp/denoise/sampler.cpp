@@ -99,7 +99,7 @@ void flow_velocity(const Field& field, const RowMatrixXd& x, double s, const Eig
 template <typename Advance>
 SampleResult run_flow(const Field& field, const Eigen::Ref<const RowMatrixXd>& x0,
                       const Eigen::Ref<const RowMatrixXd>& cond, int num_steps, bool use_condition,
-                      bool record_trajectory, Advance&& advance) {
+                      bool return_trajectory, Advance&& advance) {
   const auto t0 = Clock::now();
   check_sampler_inputs(field, x0, cond, use_condition);
   check_num_steps(num_steps, 1);
@@ -110,13 +110,13 @@ SampleResult run_flow(const Field& field, const Eigen::Ref<const RowMatrixXd>& x
   int evaluations = 0;
   for (int i = 0; i < num_steps; ++i) {
     const double s = double(i) / num_steps;
-    if (record_trajectory) {
+    if (return_trajectory) {
       r.trajectory.push_back(x);
       r.trajectory_times.push_back(s);
     }
     evaluations += advance(x, s, h);
   }
-  if (record_trajectory) {
+  if (return_trajectory) {
     r.trajectory.push_back(x);
     r.trajectory_times.push_back(1.0);
   }
@@ -129,9 +129,9 @@ SampleResult run_flow(const Field& field, const Eigen::Ref<const RowMatrixXd>& x
 
 SampleResult sample_flow(const Field& field, const Eigen::Ref<const RowMatrixXd>& x0,
                          const Eigen::Ref<const RowMatrixXd>& cond, int num_steps, bool use_condition,
-                         bool record_trajectory) {
+                         bool return_trajectory) {
   FieldEval ev;
-  return run_flow(field, x0, cond, num_steps, use_condition, record_trajectory,
+  return run_flow(field, x0, cond, num_steps, use_condition, return_trajectory,
                   [&](RowMatrixXd& x, double s, double h) {
                     flow_velocity(field, x, s, cond, use_condition, ev);
                     x += h * ev.v;
@@ -141,10 +141,10 @@ SampleResult sample_flow(const Field& field, const Eigen::Ref<const RowMatrixXd>
 
 SampleResult sample_flow_midpoint(const Field& field, const Eigen::Ref<const RowMatrixXd>& x0,
                                   const Eigen::Ref<const RowMatrixXd>& cond, int num_steps, bool use_condition,
-                                  bool record_trajectory) {
+                                  bool return_trajectory) {
   FieldEval ev;
   RowMatrixXd x_mid;
-  return run_flow(field, x0, cond, num_steps, use_condition, record_trajectory,
+  return run_flow(field, x0, cond, num_steps, use_condition, return_trajectory,
                   [&](RowMatrixXd& x, double s, double h) {
                     flow_velocity(field, x, s, cond, use_condition, ev);
                     x_mid = x + (0.5 * h) * ev.v;
@@ -159,7 +159,7 @@ namespace {
 template <typename Update>
 SampleResult run_vp(const Field& field, const DiffusionSchedule& schedule, const Eigen::Ref<const RowMatrixXd>& x0,
                     const Eigen::Ref<const RowMatrixXd>& cond, const std::vector<int>& ts, bool use_condition,
-                    bool record_trajectory, Clock::time_point t0, Update&& update) {
+                    bool return_trajectory, Clock::time_point t0, Update&& update) {
   SampleResult r;
   r.samples = x0;
   RowMatrixXd& x = r.samples;
@@ -170,13 +170,13 @@ SampleResult run_vp(const Field& field, const DiffusionSchedule& schedule, const
     const int k = ts[i], k_prev = i + 1 < n ? ts[i + 1] : -1;
     const double s = evaluate_at_level(field, schedule, k, x, cond, use_condition, x_s, ev);
     if (ev.eps_hat.rows() != x.rows() || ev.eps_hat.cols() != x.cols()) require_shape(ev.eps_hat, x.rows(), x.cols(), "field output eps_hat");
-    if (record_trajectory) {
+    if (return_trajectory) {
       r.trajectory.push_back(x_s);
       r.trajectory_times.push_back(s);
     }
     update(k, k_prev, ev.eps_hat, x);
   }
-  if (record_trajectory) {
+  if (return_trajectory) {
     r.trajectory.push_back(x);
     r.trajectory_times.push_back(1.0);
   }
@@ -190,7 +190,7 @@ SampleResult run_vp(const Field& field, const DiffusionSchedule& schedule, const
 SampleResult sample_ddim(const Field& field, const DiffusionSchedule& schedule, const Eigen::Ref<const RowMatrixXd>& x0,
                          const Eigen::Ref<const RowMatrixXd>& cond, int num_steps, double eta,
                          TimestepSpacing timestep_spacing, std::uint64_t seed, bool use_condition,
-                         bool record_trajectory) {
+                         bool return_trajectory) {
   const auto t0 = Clock::now();
   check_sampler_inputs(field, x0, cond, use_condition);
   check_num_steps(num_steps, 1);
@@ -198,7 +198,7 @@ SampleResult sample_ddim(const Field& field, const DiffusionSchedule& schedule, 
   const std::vector<int> ts = vp_timesteps(schedule.num_train_steps(), num_steps, timestep_spacing);
   std::mt19937_64 rng(step_noise_seed(seed));
   RowMatrixXd noise(x0.rows(), x0.cols());
-  return run_vp(field, schedule, x0, cond, ts, use_condition, record_trajectory, t0,
+  return run_vp(field, schedule, x0, cond, ts, use_condition, return_trajectory, t0,
                 [&](int k, int k_prev, const RowMatrixXd& eps, RowMatrixXd& x) {
                   const double sigma = detail::ddim_sigma_unchecked(schedule, k, k_prev, eta);
                   if (sigma > 0.0) fill_standard_normal(rng, noise);
@@ -209,7 +209,7 @@ SampleResult sample_ddim(const Field& field, const DiffusionSchedule& schedule, 
 
 SampleResult sample_ddpm(const Field& field, const DiffusionSchedule& schedule, const Eigen::Ref<const RowMatrixXd>& x0,
                          const Eigen::Ref<const RowMatrixXd>& cond, int num_steps, TimestepSpacing timestep_spacing,
-                         std::uint64_t seed, bool clip_sample, bool use_condition, bool record_trajectory) {
+                         std::uint64_t seed, bool clip_sample, bool use_condition, bool return_trajectory) {
   const auto t0 = Clock::now();
   check_sampler_inputs(field, x0, cond, use_condition);
   const int K = schedule.num_train_steps();
@@ -218,7 +218,7 @@ SampleResult sample_ddpm(const Field& field, const DiffusionSchedule& schedule, 
   const std::vector<int> ts = vp_timesteps(K, num_steps == 0 ? K : num_steps, timestep_spacing);
   std::mt19937_64 rng(step_noise_seed(seed));
   RowMatrixXd noise(x0.rows(), x0.cols());
-  return run_vp(field, schedule, x0, cond, ts, use_condition, record_trajectory, t0,
+  return run_vp(field, schedule, x0, cond, ts, use_condition, return_trajectory, t0,
                 [&](int k, int k_prev, const RowMatrixXd& eps, RowMatrixXd& x) {
                   const double sigma = detail::ddpm_sigma_unchecked(schedule, k, k_prev);
                   if (sigma > 0.0) fill_standard_normal(rng, noise);

@@ -60,14 +60,14 @@ void fill_standard_normal(std::mt19937_64& rng, RowMatrixXd& out);
 /// cond: B×cond_dim (may have 0 rows when !use_condition). N field evaluations.
 SampleResult sample_flow(const Field& field, const Eigen::Ref<const RowMatrixXd>& x0,
                          const Eigen::Ref<const RowMatrixXd>& cond, int num_steps, bool use_condition = true,
-                         bool record_trajectory = false);
+                         bool return_trajectory = false);
 
 /// Flow-matching explicit midpoint (second order): N uniform steps of size h = 1/N,
 /// x ← x + h v(x + (h/2) v(x, s_i), s_i + h/2). Never evaluates at s = 1. 2N field evaluations;
 /// trajectory as sample_flow (the states at s_i).
 SampleResult sample_flow_midpoint(const Field& field, const Eigen::Ref<const RowMatrixXd>& x0,
                                   const Eigen::Ref<const RowMatrixXd>& cond, int num_steps, bool use_condition = true,
-                                  bool record_trajectory = false);
+                                  bool return_trajectory = false);
 
 /// DDIM (Song et al. 2021) with N steps on vp_timesteps(K, N, timestep_spacing); eta ≥ 0
 /// (0 deterministic, 1 DDPM-like); the final step goes to alpha_bar = 1 (returns x0_hat).
@@ -75,7 +75,7 @@ SampleResult sample_flow_midpoint(const Field& field, const Eigen::Ref<const Row
 SampleResult sample_ddim(const Field& field, const DiffusionSchedule& schedule, const Eigen::Ref<const RowMatrixXd>& x0,
                          const Eigen::Ref<const RowMatrixXd>& cond, int num_steps, double eta = 0.0,
                          TimestepSpacing timestep_spacing = TimestepSpacing::Trailing, std::uint64_t seed = 0,
-                         bool use_condition = true, bool record_trajectory = false);
+                         bool use_condition = true, bool return_trajectory = false);
 
 /// DDPM ancestral (Ho et al. 2020, "fixed_small" variance): num_steps = 0 or K runs every train
 /// level K-1..0; 1 ≤ num_steps < K runs the strided subset vp_timesteps(K, N, timestep_spacing)
@@ -84,7 +84,7 @@ SampleResult sample_ddim(const Field& field, const DiffusionSchedule& schedule, 
 SampleResult sample_ddpm(const Field& field, const DiffusionSchedule& schedule, const Eigen::Ref<const RowMatrixXd>& x0,
                          const Eigen::Ref<const RowMatrixXd>& cond, int num_steps = 0,
                          TimestepSpacing timestep_spacing = TimestepSpacing::Trailing, std::uint64_t seed = 0,
-                         bool clip_sample = false, bool use_condition = true, bool record_trajectory = false);
+                         bool clip_sample = false, bool use_condition = true, bool return_trajectory = false);
 
 /// Checks x0 (B×dim, finite) and cond (B×cond_dim when use_condition) for `field`; throws
 /// std::invalid_argument naming "x0" / "cond". Reusable by other samplers.

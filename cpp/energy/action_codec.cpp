@@ -206,16 +206,21 @@ BimanualCodec::BimanualCodec()
 
 BimanualCodec::BimanualCodec(const ArmCodec& left, const ArmCodec& right) : left_(left), right_(right) {}
 
+void require_nonzero_quaternions(const Eigen::Ref<const RowMatrixXd>& action, const std::string& name) {
+  for (Eigen::Index b = 0; b < action.rows(); ++b)
+    for (int arm = 0; arm < 2; ++arm)
+      if (!(action.row(b).segment<4>(arm * kActionDim + 3).squaredNorm() > 0.0))
+        throw std::invalid_argument(name + ": quaternion of row " + std::to_string(b) + ", " +
+                                    (arm == 0 ? "left" : "right") + " arm has zero norm");
+}
+
 RowMatrixXd BimanualCodec::encode(const Eigen::Ref<const RowMatrixXd>& action) const {
   require_shape(action, -1, 2 * kActionDim, "action");
   require_finite(action, "action");
+  require_nonzero_quaternions(action, "action");
   RowMatrixXd x(action.rows(), 2 * kInternalDim);
   for (Eigen::Index b = 0; b < action.rows(); ++b) {
     Eigen::Matrix<double, 1, 2 * kActionDim> a = action.row(b);
-    for (int arm = 0; arm < 2; ++arm)
-      if (!(a.segment<4>(arm * kActionDim + 3).squaredNorm() > 0.0))
-        throw std::invalid_argument("action: quaternion of row " + std::to_string(b) + ", " +
-                                    (arm == 0 ? "left" : "right") + " arm has zero norm");
     left_.encode_one(a.data(), x.row(b).data());
     right_.encode_one(a.data() + kActionDim, x.row(b).data() + kInternalDim);
   }

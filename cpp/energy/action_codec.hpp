@@ -7,6 +7,7 @@
 /// Decoding Gram–Schmidt-projects r6 to a rotation and returns the unit quaternion with w >= 0.
 /// Bimanual: a = [a_L; a_R] (16) ↔ x = [x_L; x_R] (20), left first.
 #include <Eigen/Core>
+#include <string>
 
 #include "common/types.hpp"
 
@@ -89,6 +90,10 @@ class BimanualCodec {
 };
 
 /// World positions of the two arm bases (docs/design.md §6): left (0, +0.37, 0), right (0, -0.37, 0).
+/// Throws std::invalid_argument ("<name>: quaternion of row b, left|right arm has zero norm") if a
+/// row of a B×16 bimanual action has an all-zero quaternion.
+void require_nonzero_quaternions(const Eigen::Ref<const RowMatrixXd>& action, const std::string& name);
+
 inline Eigen::Vector3d default_left_base() { return {0.0, 0.37, 0.0}; }
 inline Eigen::Vector3d default_right_base() { return {0.0, -0.37, 0.0}; }
 

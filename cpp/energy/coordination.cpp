@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "energy/action_codec.hpp"
 #include "kinematics/chain.hpp"
 #include "nn/network.hpp"
 
@@ -14,12 +15,6 @@ namespace {
 
 constexpr int kArmJoints = 7;
 constexpr double kFeatureClamp = 1e6;  // weight-network inputs are clamped before the float cast
-
-Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
-  Eigen::Matrix3d s;
-  s << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
-  return s;
-}
 
 /// Row `b` of a matrix that has B rows or a single broadcast row.
 inline Eigen::Index broadcast_row(const Eigen::Ref<const RowMatrixXd>& m, Eigen::Index b) {
@@ -53,13 +48,8 @@ void backprop_through_ik(const kinematics::Chain& chain, const Eigen::VectorXd& 
   const Eigen::VectorXd gain = (sigma.array() / (sigma.array().square() + mu2)).matrix();
   const Eigen::Matrix<double, 6, 1> g_pose = svd.matrixU() * (gain.asDiagonal() * (svd.matrixV().transpose() * grad_j));
   for (int k = 0; k < 3; ++k) grad_action[k] += g_pose[k];
-  // ω = 2 [(w I + [v]×) dv - v dw] for unit q = (v, w); chain rule through q / |q| adds 1/|q|.
-  const Eigen::Vector3d v = q_unit.head<3>();
-  const double w = q_unit[3];
-  Eigen::Matrix<double, 3, 4> Omega;
-  Omega.leftCols<3>() = 2.0 * (w * Eigen::Matrix3d::Identity() + skew(v));
-  Omega.col(3) = -2.0 * v;
-  const Eigen::Vector4d g_q = Omega.transpose() * g_pose.tail<3>() / q_norm;
+  // Chain rule through q / |q| adds 1/|q|.
+  const Eigen::Vector4d g_q = quaternion_rate_jacobian(q_unit).transpose() * g_pose.tail<3>() / q_norm;
   for (int k = 0; k < 4; ++k) grad_action[3 + k] += g_q[k];
 }
 
@@ -143,11 +133,7 @@ void CoordinationEnergy::evaluate(const Eigen::Ref<const RowMatrixXd>& action,
           "expected 1 or " + std::to_string(B) + " rows, got " + std::to_string(joints.rows()));
   require_shape(joints, joints.rows(), kJointsDim, "joints");
   require_finite(joints, "joints");
-  for (Eigen::Index b = 0; b < B; ++b)
-    for (int arm = 0; arm < 2; ++arm)
-      if (!(action.row(b).segment<4>(8 * arm + 3).squaredNorm() > 0.0))
-        throw std::invalid_argument("action: quaternion of row " + std::to_string(b) + ", " +
-                                    (arm == 0 ? "left" : "right") + " arm has zero norm");
+  require_nonzero_quaternions(action, "action");
   out.weights = weights(action, history);  // checks action/history shapes and finiteness
 
   const bool want_grad = gradient != GradientMode::none;
@@ -161,6 +147,8 @@ void CoordinationEnergy::evaluate(const Eigen::Ref<const RowMatrixXd>& action,
   if (per_term) out.term_grads.setZero(B, kNumTerms * kBimanualActionDim); else out.term_grads.resize(0, 0);
   const bool link_mode = params_.joint_mode == JointTermMode::link_distance;
   if (link_mode) out.link_distance.resize(B); else out.link_distance.resize(0);
+  const bool hand_mode = params_.ee_mode == EndEffectorTermMode::hand_capsules;
+  if (hand_mode) out.hand_clearance.resize(B); else out.hand_clearance.resize(0);
 
   kinematics::IkOptions ik_opt;
   ik_opt.max_iterations = params_.ik_max_iterations;
@@ -186,6 +174,14 @@ void CoordinationEnergy::evaluate(const Eigen::Ref<const RowMatrixXd>& action,
       for (int step = 0; step < 3; ++step) p_hist[step].row(arm) = history.row(hb).segment<3>(16 * step + 8 * arm);
     }
     position_terms(p, p_hist, params_, pos_values, want_grad ? &pos_grad : nullptr);
+    Eigen::Matrix<double, 16, 1> hand_grad;
+    double hand_hinge = 0.0;
+    if (hand_mode) {  // E_ee from the hands' capsules instead of the TCP distance
+      const double clearance = hand_clearance(a.data(), a.data() + 8, params_, want_grad ? &hand_grad : nullptr);
+      out.hand_clearance[b] = clearance;
+      hand_hinge = std::max(0.0, params_.d_hand - clearance);
+      pos_values[kEndEffector] = hand_hinge * hand_hinge;
+    }
     for (int k = 0; k < 5; ++k) out.terms(b, k) = pos_values[k];
     if (want_grad) {
       term_grad.setZero();
@@ -193,6 +189,7 @@ void CoordinationEnergy::evaluate(const Eigen::Ref<const RowMatrixXd>& action,
         term_grad.block<1, 3>(k, 0) = pos_grad.block<1, 3>(k, 0);
         term_grad.block<1, 3>(k, 8) = pos_grad.block<1, 3>(k, 3);
       }
+      if (hand_mode) term_grad.row(kEndEffector) = -2.0 * hand_hinge * hand_grad.transpose();
     }
 
     // Joint term: IK of both arms from the current joints.

@@ -8,7 +8,13 @@
 ///   1 E_acc  = Σ_i |p_t - 2 p_{t-1} + p_{t-2}|²
 ///   2 E_jerk = Σ_i |p_t - 3 p_{t-1} + 3 p_{t-2} - p_{t-3}|²
 ///   3 E_sync = (n_L - n_R)² + |v_L/n_L - v_R/n_R|²,  v_i = p_t - p_{t-1}, n_i = sqrt(|v_i|² + sync_eps²)
-///   4 E_ee   = max(0, d_ee - |p_L - p_R|_δ)²,        |x|_δ = sqrt(|x|² + distance_eps²)
+///   4 E_ee, tcp_distance mode (paper): max(0, d_ee - |p_L - p_R|_δ)²,  |x|_δ = sqrt(|x|² + distance_eps²)
+///           hand_capsules mode:       max(0, d_hand - clearance(hand_L, hand_R))², each hand a capsule
+///           rigidly attached to its TCP pose (segment along the hand's y axis, the finger-opening axis,
+///           half-length hand_half_width, at hand_offset behind the TCP along the approach axis z,
+///           radius hand_radius); clearance = segment distance_δ - 2 hand_radius (m). Orientation-aware,
+///           no IK; gradient with respect to positions and quaternions (closest-point parameters held,
+///           exact where the closest points are unique).
 ///   5 E_joint, joint_space mode:    max(0, d_joint - |j_L - j_R|_δ)²
 ///              link_distance mode:  max(0, d_link - min_{pairs} capsule_distance(FK(j_L), FK(j_R)))²
 ///     with j_i = IK_i(a_i, warm start j_i,current): full 6-D pose (position and orientation), damped
@@ -51,6 +57,7 @@ inline constexpr int kContextDim = kHistoryDim + kJointsDim;
 inline constexpr int kWeightInputDim = 22;  ///< [a_L; a_R; v_L; v_R]
 
 enum class JointTermMode { joint_space, link_distance };
+enum class EndEffectorTermMode { tcp_distance, hand_capsules };
 
 /// Parameters of E_coord. Safety distances default to the authors' released code (0.15 m / 0.12);
 /// the paper states 0.001 m for both. Measured ablation (energyaction eval --d-ee/--d-joint, full
@@ -62,6 +69,16 @@ struct CoordinationParams {
   double d_joint = 0.12;          ///< rad (|j_L - j_R| in joint space), joint_space mode
   double d_link = 0.05;           ///< m, capsule surface clearance, link_distance mode
   JointTermMode joint_mode = JointTermMode::joint_space;
+  EndEffectorTermMode ee_mode = EndEffectorTermMode::tcp_distance;
+  /// m, hand-capsule surface clearance below which E_ee fires (hand_capsules mode). 0.03: the experts'
+  /// keyposes keep >= 0.040 m on all 13 bimanual tasks, while two parallel Panda hands touch at 0.
+  double d_hand = 0.03;
+  /// Hand capsule of the Panda hand (panda.urdf collision box 0.06 × 0.2 × 0.058 m centred 0.029 m
+  /// above the flange, TCP 0.105 m above it): segment half-length (m) along hand y, radius (m), and
+  /// distance (m) of the segment's centre behind the TCP along hand z.
+  double hand_half_width = 0.07;
+  double hand_radius = 0.03;
+  double hand_offset = 0.076;
   double sync_eps = 0.01;         ///< m, smooth-norm epsilon of the sync term
   double distance_eps = 1e-9;     ///< m (or rad), smooth-norm epsilon of the distance terms
   double lam = 1.0;               ///< global scale of E_coord
@@ -89,7 +106,20 @@ struct CoordinationEval {
   Eigen::ArrayXXi ik_converged;  ///< B×2, 1 when the arm's IK met both tolerances
   RowMatrixXd ik_error;       ///< B×2, final IK position error (m)
   Eigen::VectorXd link_distance;  ///< B, min capsule distance (m), link_distance mode; else empty
+  Eigen::VectorXd hand_clearance;  ///< B, hand-capsule clearance (m), hand_capsules mode; else empty
 };
+
+/// Ω(q) (3×4) of a unit quaternion q = (v, w) (x, y, z, w): the world-frame rotation vector of a
+/// quaternion change, ω = Ω dq = 2 [(w I + [v]×) dv - v dw].
+Eigen::Matrix<double, 3, 4> quaternion_rate_jacobian(const Eigen::Vector4d& q_unit);
+
+/// Hand-capsule clearance (m) between two arms' hands at external poses a_L, a_R (8 each: position,
+/// quaternion (x, y, z, w) of any nonzero norm, gripper) and, if grad is given, its gradient with respect
+/// to [a_L; a_R] (16; gripper entries 0). Uses params' hand_* geometry and distance_eps.
+double hand_clearance(const double* a_left, const double* a_right, const CoordinationParams& params,
+                      Eigen::Matrix<double, 16, 1>* grad);
+/// B hand clearances (m) of a B×16 action (checked: shape, finiteness, nonzero quaternions).
+Eigen::VectorXd hand_clearance(const Eigen::Ref<const RowMatrixXd>& action, const CoordinationParams& params);
 
 /// Position-only terms 0..4 for one candidate: p (2×3 rows L, R) and p_hist (3 steps × 2 arms × 3,
 /// oldest first). values[k] = E_k; grad (5×6, optional) = dE_k/d[p_L; p_R].

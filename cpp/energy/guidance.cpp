@@ -1,5 +1,6 @@
 #include "energy/guidance.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace ea::energy {
@@ -19,6 +20,14 @@ void GammaSchedule::validate() const {
   require(std::isfinite(s_end) && s_end > s_start && s_end <= 1.0, "s_end",
           "expected a value in (s_start, 1], got " + std::to_string(s_end));
   require(max_norm > 0.0, "max_norm", "expected a value > 0 (inf disables clipping), got " + std::to_string(max_norm));
+  for (int k = 0; k < kNumTerms; ++k)
+    require(std::isfinite(fixed_weights[k]) && fixed_weights[k] >= 0.0, "fixed_weights",
+            "expected finite values >= 0, got " + std::to_string(fixed_weights[k]) + " for term '" +
+                term_names()[k] + "'");
+}
+
+bool GammaSchedule::learned_only() const {
+  return std::all_of(fixed_weights.begin(), fixed_weights.end(), [](double w) { return w == 0.0; });
 }
 
 GuidedField::GuidedField(denoise::FieldPtr composed, std::shared_ptr<const CoordinationEnergy> energy,
@@ -45,8 +54,19 @@ void GuidedField::evaluate(const Eigen::Ref<const RowMatrixXd>& x, double s, con
   require_finite(out.x1_hat, "composed");
   const RowMatrixXd action = codec_.decode(out.x1_hat);
   CoordinationEval ev;
+  const bool unit = gamma_.learned_only();
   energy_->evaluate(action, cond.middleCols(composed_cond_dim_, kHistoryDim),
-                    cond.middleCols(composed_cond_dim_ + kHistoryDim, kJointsDim), GradientMode::total, ev);
+                    cond.middleCols(composed_cond_dim_ + kHistoryDim, kJointsDim),
+                    unit ? GradientMode::total : GradientMode::per_term, ev);
+  if (!unit) {  // Σ_k (lam w_k + β_k) ∇E_k
+    const double lam = energy_->params().lam;
+    for (Eigen::Index b = 0; b < ev.grad.rows(); ++b) {
+      ev.grad.row(b).setZero();
+      for (int k = 0; k < kNumTerms; ++k)
+        ev.grad.row(b) += (lam * ev.weights(b, k) + gamma_.fixed_weights[k]) *
+                          ev.term_grads.block(b, k * kBimanualActionDim, 1, kBimanualActionDim);
+    }
+  }
   RowMatrixXd guide = g * codec_.decode_vjp(out.x1_hat, ev.grad);
   for (Eigen::Index b = 0; b < guide.rows(); ++b) {
     const double n = guide.row(b).norm();

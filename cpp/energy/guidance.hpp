@@ -11,6 +11,7 @@
 /// With use_condition = false the context is unavailable: the composed field's unconditional
 /// output is returned unchanged. Where gamma(s) == 0 the composed output is returned unchanged
 /// (bit for bit).
+#include <array>
 #include <memory>
 
 #include "denoise/field.hpp"
@@ -25,14 +26,21 @@ namespace ea::energy {
 /// informative. The guidance velocity g = gamma(s) J_dec^T ∇_a E_coord is clipped per row to
 /// |g| <= max_norm (internal units per unit s; default 1: at most 0.2 internal units ≈ 0.1 m per
 /// step of a 5-step sampler), which keeps explicit Euler stable where E_coord is stiff (the sync
-/// term's curvature grows like 1/|v|² at small velocities). Defaults are provisional, to be
-/// re-chosen by the evaluation ablation (tests/cpp/test_energy_guidance.cpp has the constructed cases).
+/// term's curvature grows like 1/|v|² at small velocities). fixed_weights β (6, term order) add a
+/// fixed, non-learned weight to each term in the guidance gradient, g = gamma(s) J_dec^T Σ_k (lam w_k
+/// + β_k) ∇_a E_k: the learned softmax weights give a rarely active safety term (zero on nearly every
+/// training candidate) almost no weight, so a hinge term needs its own. The energy itself (E_coord,
+/// Alg. 1/2, landscapes) is unchanged. All β 0 (the default) is the paper's guidance, bit for bit. These are the
+/// library's neutral defaults; the evaluated methods' values (eval.models, measured ablation in
+/// docs/results/README.md) are set there. Constructed cases: tests/cpp/test_energy_guidance.cpp.
 struct GammaSchedule {
   double gamma_max = 1.0;
   double power = 2.0;
   double s_start = 0.0;
   double s_end = 1.0;
   double max_norm = 1.0;  ///< clip of the guidance velocity norm per row; +inf disables
+  std::array<double, kNumTerms> fixed_weights = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};  ///< β_k >= 0, term order
+  bool learned_only() const;  ///< all fixed_weights == 0 (the total gradient is used directly)
   double operator()(double s) const;
   /// Throws std::invalid_argument naming the offending field.
   void validate() const;

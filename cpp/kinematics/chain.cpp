@@ -1,20 +1,13 @@
 #include "kinematics/chain.hpp"
 
-#include <console_bridge/console.h>
-#include <urdf_parser/urdf_parser.h>
-
 #include <Eigen/Cholesky>
 #include <Eigen/QR>
 #include <algorithm>
 #include <cmath>
-#include <fstream>
 #include <limits>
-#include <mutex>
 #include <optional>
-#include <sstream>
 
 #include "common/types.hpp"
-#include "sim/urdf.hpp"
 
 namespace ea::kinematics {
 
@@ -26,53 +19,6 @@ constexpr double kPi = 3.14159265358979323846;
 // |e|² has not dropped below kStallFactor times its value kStallWindow iterations earlier.
 constexpr int kStallWindow = 15;
 constexpr double kStallFactor = 0.9;
-
-/// Collects urdfdom's console_bridge messages during one parse so errors can be reported.
-class CapturingHandler : public console_bridge::OutputHandler {
- public:
-  void log(const std::string& text, console_bridge::LogLevel level, const char*, int) override {
-    if (level >= console_bridge::CONSOLE_BRIDGE_LOG_WARN) {
-      if (!messages.empty()) messages += "; ";
-      messages += text;
-    }
-    if (level >= console_bridge::CONSOLE_BRIDGE_LOG_ERROR) {
-      if (!errors.empty()) errors += "; ";
-      errors += text;
-    }
-  }
-  std::string messages;
-  std::string errors;
-};
-
-urdf::ModelInterfaceSharedPtr parse_urdf(const std::string& xml, const std::string& source) {
-  static std::mutex mutex;  // console_bridge's handler is process-global
-  std::lock_guard<std::mutex> lock(mutex);
-  CapturingHandler handler;
-  console_bridge::useOutputHandler(&handler);
-  urdf::ModelInterfaceSharedPtr model;
-  try {
-    model = urdf::parseURDF(xml);
-  } catch (const std::exception& e) {
-    console_bridge::restorePreviousOutputHandler();
-    throw std::invalid_argument("urdf_path: " + source + ": malformed URDF (" + e.what() + ")");
-  }
-  console_bridge::restorePreviousOutputHandler();
-  // urdfdom logs an error and drops the element for values it cannot parse: treat any error as fatal.
-  if (!model || !handler.errors.empty()) {
-    const std::string& why = handler.errors.empty() ? handler.messages : handler.errors;
-    throw std::invalid_argument("urdf_path: " + source + ": malformed URDF" +
-                                (why.empty() ? std::string() : " (" + why + ")"));
-  }
-  return model;
-}
-
-Eigen::Isometry3d to_isometry(const urdf::Pose& pose) {
-  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
-  Eigen::Quaterniond r(pose.rotation.w, pose.rotation.x, pose.rotation.y, pose.rotation.z);
-  t.linear() = r.normalized().toRotationMatrix();
-  t.translation() = Eigen::Vector3d(pose.position.x, pose.position.y, pose.position.z);
-  return t;
-}
 
 /// Rotation about a unit axis (Rodrigues), faster than going through AngleAxis for hot loops.
 inline Eigen::Matrix3d axis_rotation(const Eigen::Vector3d& u, double angle) {
@@ -95,90 +41,58 @@ inline Eigen::Vector3d rotation_log(const Eigen::Matrix3d& r) {
 // ------------------------------------------------------------------ construction
 
 Chain Chain::from_urdf(const std::string& path, const std::string& base_link, const std::string& tip_link) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error(path + ": cannot open URDF file (missing or unreadable)");
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  if (in.bad()) throw std::runtime_error(path + ": error reading URDF file");
-  return from_urdf_string(buffer.str(), base_link, tip_link, path);
+  urdf::ParseOptions options;
+  options.load_meshes = false;  // a chain uses primitive collision shapes only
+  return from_model(urdf::parse_urdf_file(path, options), base_link, tip_link);
 }
 
 Chain Chain::from_urdf_string(const std::string& xml, const std::string& base_link, const std::string& tip_link,
                               const std::string& source_name) {
-  // Same value checks (and the same std::invalid_argument) as the simulator's URDF loader.
-  ea::sim::validate_urdf_values(xml, source_name);
-  const urdf::ModelInterfaceSharedPtr model = parse_urdf(xml, source_name);
-  const auto base = model->getLink(base_link);
-  if (!base) throw std::invalid_argument("base_link: " + source_name + " has no link named '" + base_link + "'");
-  const auto tip = model->getLink(tip_link);
-  if (!tip) throw std::invalid_argument("tip_link: " + source_name + " has no link named '" + tip_link + "'");
+  urdf::ParseOptions options;
+  options.load_meshes = false;
+  return from_model(urdf::parse_urdf_string(xml, ".", source_name, options), base_link, tip_link);
+}
 
-  // Walk tip -> base through parent joints.
-  std::vector<urdf::JointConstSharedPtr> joints;
-  std::vector<std::string> links{tip->name};
-  urdf::LinkConstSharedPtr link = tip;
-  while (link->name != base_link) {
-    const urdf::JointConstSharedPtr parent_joint = link->parent_joint;
-    if (!parent_joint) {
+Chain Chain::from_model(const urdf::RobotModel& model, const std::string& base_link, const std::string& tip_link) {
+  const std::string& source_name = model.source;
+  const int base = model.find_link(base_link);
+  if (base < 0) throw std::invalid_argument("base_link: " + source_name + " has no link named '" + base_link + "'");
+  const int tip = model.find_link(tip_link);
+  if (tip < 0) throw std::invalid_argument("tip_link: " + source_name + " has no link named '" + tip_link + "'");
+
+  // Walk tip -> base through the parent links.
+  std::vector<int> path{tip};  // model link indices
+  for (int i = tip; i != base; i = model.links[i].parent) {
+    if (model.links[i].parent < 0) {
       throw std::invalid_argument("tip_link: in " + source_name + ", '" + tip_link +
                                   "' is not reachable from base_link '" + base_link + "' (not a descendant)");
     }
-    joints.push_back(parent_joint);
-    link = model->getLink(parent_joint->parent_link_name);
-    if (!link) {
-      throw std::invalid_argument("urdf_path: " + source_name + ": joint '" + parent_joint->name + "' has unknown parent link '" +
-                               parent_joint->parent_link_name + "'");
-    }
-    links.push_back(link->name);
+    path.push_back(model.links[i].parent);
   }
-  std::reverse(joints.begin(), joints.end());
-  std::reverse(links.begin(), links.end());
+  std::reverse(path.begin(), path.end());
 
   Chain chain;
   chain.source_ = source_name;
-  chain.link_names_ = links;
+  for (int i : path) chain.link_names_.push_back(model.links[i].name);
   std::vector<double> lower, upper, velocity, effort;
   Eigen::Isometry3d pending = Eigen::Isometry3d::Identity();
-  for (size_t i = 0; i < joints.size(); ++i) {
-    const auto& j = *joints[i];
+  for (size_t i = 1; i < path.size(); ++i) {
+    const urdf::LinkModel& l = model.links[path[i]];  // the joint of l connects link i-1 -> link i
     Segment seg;
-    seg.name = j.name;
-    seg.origin = to_isometry(j.parent_to_joint_origin_transform);
-    switch (j.type) {
-      case urdf::Joint::REVOLUTE: seg.type = JointType::Revolute; break;
-      case urdf::Joint::CONTINUOUS: seg.type = JointType::Continuous; break;
-      case urdf::Joint::PRISMATIC: seg.type = JointType::Prismatic; break;
-      case urdf::Joint::FIXED: seg.type = JointType::Fixed; break;
-      default:
-        throw std::invalid_argument("urdf_path: " + source_name + ": joint '" + j.name +
-                                 "' has an unsupported type (only revolute, continuous, prismatic, fixed)");
-    }
+    seg.name = l.joint_name;
+    seg.type = l.joint_type;
+    seg.origin = l.joint_origin;
     if (seg.type != JointType::Fixed) {
-      Eigen::Vector3d axis(j.axis.x, j.axis.y, j.axis.z);
-      if (!(axis.norm() > 1e-12)) throw std::invalid_argument("urdf_path: " + source_name + ": joint '" + j.name + "' has a zero axis");
-      seg.axis = axis.normalized();
+      seg.axis = l.joint_axis;  // unit (the parser rejects zero axes)
       seg.actuated_index = chain.num_joints();
-      double lo = -kInf, hi = kInf, vel = 0.0, eff = 0.0;
-      if (j.limits) {
-        vel = j.limits->velocity;
-        eff = j.limits->effort;
-        if (seg.type != JointType::Continuous) {
-          lo = j.limits->lower;
-          hi = j.limits->upper;
-        }
-      } else if (seg.type != JointType::Continuous) {
-        throw std::invalid_argument("urdf_path: " + source_name + ": joint '" + j.name + "' has no <limit> element");
-      }
-      if (!(lo <= hi)) {
-        throw std::invalid_argument("urdf_path: " + source_name + ": joint '" + j.name + "' has lower limit > upper limit");
-      }
-      lower.push_back(lo);
-      upper.push_back(hi);
-      velocity.push_back(vel);
-      effort.push_back(eff);
-      chain.joint_names_.push_back(j.name);
+      const bool limited = seg.type != JointType::Continuous;  // the parser checked lower <= upper
+      lower.push_back(limited ? l.lower_limit : -kInf);
+      upper.push_back(limited ? l.upper_limit : kInf);
+      velocity.push_back(l.velocity_limit);
+      effort.push_back(l.effort_limit);
+      chain.joint_names_.push_back(l.joint_name);
       chain.joint_types_.push_back(seg.type);
-      chain.joint_child_link_.push_back(static_cast<int>(i) + 1);
+      chain.joint_child_link_.push_back(static_cast<int>(i));
       chain.fixed_before_.push_back(pending * seg.origin);
       chain.axes_.push_back(seg.axis);
       pending = Eigen::Isometry3d::Identity();
@@ -196,33 +110,30 @@ Chain Chain::from_urdf_string(const std::string& xml, const std::string& base_li
 
   // Default capsules from collision geometry.
   std::vector<LinkCapsule> caps;
-  for (int li = 0; li < static_cast<int>(links.size()); ++li) {
-    const auto l = model->getLink(links[li]);
+  for (int li = 0; li < static_cast<int>(path.size()); ++li) {
     std::vector<LinkCapsule> spheres;
-    for (const auto& col : l->collision_array) {
-      if (!col || !col->geometry) continue;
-      const Eigen::Isometry3d origin = to_isometry(col->origin);
+    for (const urdf::CollisionElement& col : model.links[path[li]].collisions) {
+      const Eigen::Isometry3d& origin = col.origin;
+      const urdf::Geometry& g = col.geometry;
       LinkCapsule c;
       c.link_index = li;
-      switch (col->geometry->type) {
-        case urdf::Geometry::CYLINDER: {
-          const auto& g = static_cast<const urdf::Cylinder&>(*col->geometry);
-          c.a = origin * Eigen::Vector3d(0, 0, -0.5 * g.length);
-          c.b = origin * Eigen::Vector3d(0, 0, 0.5 * g.length);
-          c.radius = g.radius;
+      switch (g.type) {
+        case urdf::ShapeType::Cylinder:
+        case urdf::ShapeType::Capsule: {  // size = (radius, length along z)
+          c.a = origin * Eigen::Vector3d(0, 0, -0.5 * g.size.y());
+          c.b = origin * Eigen::Vector3d(0, 0, 0.5 * g.size.y());
+          c.radius = g.size.x();
           caps.push_back(c);
           break;
         }
-        case urdf::Geometry::SPHERE: {
-          const auto& g = static_cast<const urdf::Sphere&>(*col->geometry);
+        case urdf::ShapeType::Sphere: {
           c.a = c.b = origin.translation();
-          c.radius = g.radius;
+          c.radius = g.size.x();
           spheres.push_back(c);
           break;
         }
-        case urdf::Geometry::BOX: {
-          const auto& g = static_cast<const urdf::Box&>(*col->geometry);
-          Eigen::Vector3d dim(g.dim.x, g.dim.y, g.dim.z);
+        case urdf::ShapeType::Box: {
+          const Eigen::Vector3d dim = g.size;
           int axis = 0;
           dim.maxCoeff(&axis);
           Eigen::Vector3d half = Eigen::Vector3d::Zero();
@@ -235,7 +146,7 @@ Chain Chain::from_urdf_string(const std::string& xml, const std::string& base_li
           caps.push_back(c);
           break;
         }
-        default: break;  // meshes carry no primitive extent
+        case urdf::ShapeType::Mesh: break;  // meshes carry no primitive extent
       }
     }
     // Spheres already inside a capsule of the same link (end caps of a cylinder) add nothing.

@@ -1,6 +1,7 @@
 #pragma once
-/// Serial kinematic chains from URDF (urdfdom): forward kinematics, Jacobians, damped-least-squares
-/// IK with joint limits, and link capsules for arm-arm distances. Units: metres, radians.
+/// Serial kinematic chains from URDF (the shared model of cpp/urdf/model.hpp): forward kinematics,
+/// Jacobians, damped-least-squares IK with joint limits, and link capsules for arm-arm distances.
+/// Units: metres, radians.
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <cstdint>
@@ -8,10 +9,13 @@
 #include <string>
 #include <vector>
 
+#include "urdf/model.hpp"
+
 namespace ea::kinematics {
 
-/// URDF joint types supported on a chain ("floating" and "planar" are rejected).
-enum class JointType { Revolute, Continuous, Prismatic, Fixed };
+/// URDF joint types supported on a chain: the URDF model's enum ("floating" and "planar" are
+/// rejected by the parser).
+using JointType = urdf::JointType;
 
 /// Options of Chain::ik. Defaults suit a 7-DoF arm at metre scale.
 struct IkOptions {
@@ -102,15 +106,18 @@ LinkDistance min_link_distance(const Chain& chain_a, const Eigen::VectorXd& q_a,
 /// pose and capsules; all const methods are thread-safe.
 class Chain {
  public:
-  /// Parse `path` with urdfdom and extract the chain base_link -> tip_link. Throws
-  /// std::runtime_error (missing/unreadable file) or std::invalid_argument (malformed XML/URDF,
-  /// non-finite or out-of-range numbers as in ea::sim::validate_urdf_values, unsupported joint type,
-  /// unknown link, tip not reachable from base); messages name the file.
+  /// Parse `path` (urdf::parse_urdf_file, meshes not loaded) and extract the chain base_link ->
+  /// tip_link. Throws urdf::FileFormatError for a missing, unreadable or invalid file (the same
+  /// checks and messages as the simulator's loader) and std::invalid_argument naming base_link or
+  /// tip_link for an unknown link or a tip not reachable from the base; messages name the file.
   /// Default capsules come from the chain links' collision geometry (see capsules()).
   static Chain from_urdf(const std::string& path, const std::string& base_link, const std::string& tip_link);
   /// Same from a URDF document in memory; `source_name` is used in error messages.
   static Chain from_urdf_string(const std::string& xml, const std::string& base_link, const std::string& tip_link,
                                 const std::string& source_name = "<string>");
+  /// Same from an already parsed model (e.g. the one a sim::Scene body was built from); error
+  /// messages name model.source.
+  static Chain from_model(const urdf::RobotModel& model, const std::string& base_link, const std::string& tip_link);
 
   /// Number n of actuated (non-fixed) joints base -> tip.
   int num_joints() const { return static_cast<int>(joint_names_.size()); }
@@ -176,8 +183,9 @@ class Chain {
 
   /// Capsules of the chain's links in link frames. Default from the URDF collision elements of the
   /// chain links: a cylinder (length l, radius r) -> segment ±l/2 along its z, radius r (its
-  /// spherical caps are then the URDF's end spheres); a sphere -> zero-length capsule; a box -> a
-  /// capsule along its longest axis enclosing it. Meshes are skipped.
+  /// spherical caps are then the URDF's end spheres); a capsule -> the same segment and radius; a
+  /// sphere -> zero-length capsule; a box -> a capsule along its longest axis enclosing it. Meshes
+  /// are skipped.
   const std::vector<LinkCapsule>& capsules() const { return capsules_; }
   /// Replace the capsules (link_index must be a valid link, radius >= 0).
   void set_capsules(std::vector<LinkCapsule> capsules);

@@ -110,20 +110,240 @@ void linear_pair(const float* W, Index out, Index in, const float* x0, const flo
 }
 #endif
 
+#if defined(__AVX2__) && defined(__FMA__)
+// linear_pair on packed weights: the same FMA chains (lane j of each accumulator sums the products
+// of k ≡ j mod 8 in increasing k; the zero padding of the last chunk contributes the +0 products
+// the masked loads give), the same reduction, but one aligned sequential weight stream that is
+// prefetched ahead.
+void linear_pair_packed(const detail::PackedLinear& P, const float* x0, const float* x1, float* y0, float* y1) {
+  alignas(32) static const int kMask[16] = {-1, -1, -1, -1, -1, -1, -1, -1, 0, 0, 0, 0, 0, 0, 0, 0};
+  const Index in = P.in, kv = in / 8 * 8, rem = in - kv, full = kv / 8;
+  const __m256i mask = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(kMask + 8 - rem));
+  constexpr Index kAhead = 512;  // floats (2 KiB) of prefetch distance in the stream
+  const float* p = P.data.data();
+  const float* const end = p + P.data.size();
+  for (Index b = 0; b < P.blocks; ++b) {
+    __m256 a00 = _mm256_setzero_ps(), a01 = a00, a02 = a00, a03 = a00, a10 = a00, a11 = a00, a12 = a00, a13 = a00;
+    auto step = [&](__m256 u, __m256 v, const float* q) {
+      const __m256 q0 = _mm256_load_ps(q), q1 = _mm256_load_ps(q + 8), q2 = _mm256_load_ps(q + 16),
+                   q3 = _mm256_load_ps(q + 24);
+      a00 = _mm256_fmadd_ps(q0, u, a00);
+      a10 = _mm256_fmadd_ps(q0, v, a10);
+      a01 = _mm256_fmadd_ps(q1, u, a01);
+      a11 = _mm256_fmadd_ps(q1, v, a11);
+      a02 = _mm256_fmadd_ps(q2, u, a02);
+      a12 = _mm256_fmadd_ps(q2, v, a12);
+      a03 = _mm256_fmadd_ps(q3, u, a03);
+      a13 = _mm256_fmadd_ps(q3, v, a13);
+    };
+    Index c = 0;
+    for (; c < full; ++c, p += 32) {
+      if (p + kAhead < end) {
+        _mm_prefetch(reinterpret_cast<const char*>(p + kAhead), _MM_HINT_T0);
+        _mm_prefetch(reinterpret_cast<const char*>(p + kAhead + 16), _MM_HINT_T0);
+      }
+      step(_mm256_loadu_ps(x0 + 8 * c), _mm256_loadu_ps(x1 + 8 * c), p);
+    }
+    if (rem) {
+      step(_mm256_maskload_ps(x0 + 8 * c, mask), _mm256_maskload_ps(x1 + 8 * c, mask), p);
+      p += 32;
+    }
+    const Index r = 4 * b;
+    _mm_storeu_ps(y0 + r, reduce4(a00, a01, a02, a03));
+    _mm_storeu_ps(y1 + r, reduce4(a10, a11, a12, a13));
+  }
+}
+
+// One row, y = W x, computed as Eigen's row-major GEMV computes each output (which it replaces):
+// lane accumulators over the full 8-float chunks, Eigen's predux, then the tail columns added one
+// by one, stored as 0 + result. Full chunks come from the packed stream (4 rows at a time,
+// prefetched), the tail columns and the rows past the last block from W itself.
+void gemv_packed(const RowMatrixXf& W, const detail::PackedLinear& P, const float* x, float* y) {
+  using Eigen::internal::predux;
+  const Index in = P.in, full = in / 8, out = W.rows();
+  constexpr Index kAhead = 512;
+  const float* p = P.data.data();
+  const float* const end = p + P.data.size();
+  for (Index b = 0; b < P.blocks; ++b) {
+    __m256 c0 = _mm256_setzero_ps(), c1 = c0, c2 = c0, c3 = c0;
+    for (Index c = 0; c < full; ++c, p += 32) {
+      if (p + kAhead < end) {
+        _mm_prefetch(reinterpret_cast<const char*>(p + kAhead), _MM_HINT_T0);
+        _mm_prefetch(reinterpret_cast<const char*>(p + kAhead + 16), _MM_HINT_T0);
+      }
+      const __m256 xv = _mm256_loadu_ps(x + 8 * c);
+      c0 = _mm256_fmadd_ps(_mm256_load_ps(p), xv, c0);
+      c1 = _mm256_fmadd_ps(_mm256_load_ps(p + 8), xv, c1);
+      c2 = _mm256_fmadd_ps(_mm256_load_ps(p + 16), xv, c2);
+      c3 = _mm256_fmadd_ps(_mm256_load_ps(p + 24), xv, c3);
+    }
+    if (P.chunks > full) p += 32;  // the zero-padded chunk is the pair kernel's; the tail goes below
+    const Index r = 4 * b;
+    float cc0 = predux(c0), cc1 = predux(c1), cc2 = predux(c2), cc3 = predux(c3);
+    const float* w0 = W.data() + r * in;
+    for (Index j = 8 * full; j < in; ++j) {
+      const float b0 = x[j];
+      cc0 += w0[j] * b0;
+      cc1 += w0[in + j] * b0;
+      cc2 += w0[2 * in + j] * b0;
+      cc3 += w0[3 * in + j] * b0;
+    }
+    y[r] = 0.0f + cc0;
+    y[r + 1] = 0.0f + cc1;
+    y[r + 2] = 0.0f + cc2;
+    y[r + 3] = 0.0f + cc3;
+  }
+  // Rows past the last block: Eigen handles them in its 2-row loop, except the last row of an odd
+  // `out`, which its 1-row loop sums with a half packet (4 floats) before the scalar tail.
+  for (Index r = 4 * P.blocks; r < out; ++r) {
+    const float* w = W.data() + r * in;
+    __m256 c = _mm256_setzero_ps();
+    Index j = 0;
+    for (; j + 8 <= in; j += 8) c = _mm256_fmadd_ps(_mm256_loadu_ps(w + j), _mm256_loadu_ps(x + j), c);
+    float cc = predux(c);
+    if (r == out - 1 && out % 2 == 1 && j + 4 <= in) {
+      const __m128 h = _mm_fmadd_ps(_mm_loadu_ps(w + j), _mm_loadu_ps(x + j), _mm_setzero_ps());
+      cc += predux(h);
+      j += 4;
+    }
+    for (; j < in; ++j) cc += w[j] * x[j];
+    y[r] = 0.0f + cc;
+  }
+}
+#endif
+
+}  // namespace
+
+namespace detail {
+
+void PackedLinear::pack(const RowMatrixXf& W) {
+  out = W.rows();
+  in = W.cols();
+  blocks = out / 4;
+  chunks = (in + 7) / 8;
+  data.assign(static_cast<std::size_t>(blocks * chunks * 32), 0.0f);
+  for (Index b = 0; b < blocks; ++b)
+    for (Index c = 0; c < chunks; ++c)
+      for (Index r = 0; r < 4; ++r)
+        for (Index j = 0; j < 8 && 8 * c + j < in; ++j)
+          data[static_cast<std::size_t>(((b * chunks + c) * 4 + r) * 8 + j)] = W(4 * b + r, 8 * c + j);
+}
+
 // Y (B×out) = A W^T for B ≤ kMaxSmallBatch, allocation-free; A's rows start `stride` floats
 // apart and their first W.cols() entries are used.
-void linear_small(const RowMatrixXf& W, const float* a, Index stride, Index B, float* y) {
+void linear_small(const RowMatrixXf& W, const PackedLinear* packed, const float* a, Index stride, Index B, float* y) {
   const Index out = W.rows(), in = W.cols();
   Index b = 0;
 #if defined(__AVX2__) && defined(__FMA__)
+  if (packed != nullptr && !packed->empty()) {
+    for (; b + 2 <= B; b += 2) {
+      const float* x0 = a + b * stride;
+      const float* x1 = x0 + stride;
+      float* y0 = y + b * out;
+      float* y1 = y0 + out;
+      linear_pair_packed(*packed, x0, x1, y0, y1);
+      for (Index r = 4 * packed->blocks; r < out; ++r) {  // rows past the last block: as linear_pair
+        Eigen::Map<const Eigen::VectorXf> w(W.data() + r * in, in);
+        y0[r] = w.dot(Eigen::Map<const Eigen::VectorXf>(x0, in));
+        y1[r] = w.dot(Eigen::Map<const Eigen::VectorXf>(x1, in));
+      }
+    }
+  }
   for (; b + 2 <= B; b += 2)
     linear_pair(W.data(), out, in, a + b * stride, a + (b + 1) * stride, y + b * out, y + (b + 1) * out);
+  if (b < B && packed != nullptr && !packed->empty()) {
+    gemv_packed(W, *packed, a + b * stride, y + b * out);
+    ++b;
+  }
 #endif
   for (; b < B; ++b)
     Eigen::Map<Eigen::VectorXf>(y + b * out, out).noalias() = W * Eigen::Map<const Eigen::VectorXf>(a + b * stride, in);
 }
 
+void PackedGemm::pack(const RowMatrixXf& W) {
+  out = W.rows();
+  in = W.cols();
+  data.clear();
+  if (out % 16 != 0 || (out % 24 != 0 && out % 24 != 16)) return;
+  data.resize(static_cast<std::size_t>(out * in));
+  for (Index b = 0; b < out / 16; ++b)
+    for (Index k = 0; k < in; ++k)
+      for (Index j = 0; j < 16; ++j) data[static_cast<std::size_t>((b * in + k) * 16 + j)] = W(16 * b + j, k);
+}
+
+#if defined(__AVX2__) && defined(__FMA__)
+namespace {
+// R (≤ 6) rows × 16 columns: c[r] = sum_k a[r, k] w[k, :] as FMA chains in k, then y = (c + 0) + b.
+template <int R>
+inline void gemm_tile(const float* a, Index lda, const float* wp, Index in, const float* bias, float* y, Index ldy) {
+  __m256 c0[R], c1[R];
+  for (int r = 0; r < R; ++r) c0[r] = c1[r] = _mm256_setzero_ps();
+  for (Index k = 0; k < in; ++k) {
+    const __m256 w0 = _mm256_load_ps(wp + 16 * k), w1 = _mm256_load_ps(wp + 16 * k + 8);
+    for (int r = 0; r < R; ++r) {
+      const __m256 ar = _mm256_broadcast_ss(a + r * lda + k);
+      c0[r] = _mm256_fmadd_ps(w0, ar, c0[r]);
+      c1[r] = _mm256_fmadd_ps(w1, ar, c1[r]);
+    }
+  }
+  const __m256 zero = _mm256_setzero_ps();
+  const __m256 b0 = bias ? _mm256_loadu_ps(bias) : zero, b1 = bias ? _mm256_loadu_ps(bias + 8) : zero;
+  for (int r = 0; r < R; ++r) {
+    // Eigen stores alpha·acc + 0 (turning -0 into +0), then adds the bias in a second pass.
+    __m256 v0 = _mm256_add_ps(c0[r], zero), v1 = _mm256_add_ps(c1[r], zero);
+    if (bias) {
+      v0 = _mm256_add_ps(v0, b0);
+      v1 = _mm256_add_ps(v1, b1);
+    }
+    _mm256_storeu_ps(y + r * ldy, v0);
+    _mm256_storeu_ps(y + r * ldy + 8, v1);
+  }
+}
 }  // namespace
+#endif
+
+void linear_batch(const RowMatrixXf& W, const PackedGemm* packed, const Eigen::VectorXf& bias, const float* a,
+                  Index B, float* y) {
+  const Index out = W.rows(), in = W.cols();
+#if defined(__AVX2__) && defined(__FMA__)
+  if (packed != nullptr && !packed->empty() && packed->out == out && packed->in == in && B > 0) {
+    // Eigen's blocking of this product (result row-major, so computed as W · A^T): one depth block?
+    Index kc = in, mc = out, nc = B;
+    Eigen::internal::computeProductBlockingSizes<float, float, 1, Index>(kc, mc, nc, 1);
+    if (kc >= in) {
+      const float* bp = bias.size() ? bias.data() : nullptr;
+      for (Index jb = 0; jb < out / 16; ++jb) {
+        const float* wp = packed->data.data() + jb * in * 16;
+        const float* bj = bp ? bp + 16 * jb : nullptr;
+        Index i = 0;
+        for (; i + 6 <= B; i += 6) gemm_tile<6>(a + i * in, in, wp, in, bj, y + i * out + 16 * jb, out);
+        switch (B - i) {
+          case 5: gemm_tile<5>(a + i * in, in, wp, in, bj, y + i * out + 16 * jb, out); break;
+          case 4: gemm_tile<4>(a + i * in, in, wp, in, bj, y + i * out + 16 * jb, out); break;
+          case 3: gemm_tile<3>(a + i * in, in, wp, in, bj, y + i * out + 16 * jb, out); break;
+          case 2: gemm_tile<2>(a + i * in, in, wp, in, bj, y + i * out + 16 * jb, out); break;
+          case 1: gemm_tile<1>(a + i * in, in, wp, in, bj, y + i * out + 16 * jb, out); break;
+          default: break;
+        }
+      }
+      return;
+    }
+  }
+#endif
+  Eigen::Map<RowMatrixXf> Y(y, B, out);
+  Y.noalias() = Eigen::Map<const RowMatrixXf>(a, B, in) * W.transpose();
+  if (bias.size()) Y.rowwise() += bias.transpose();
+}
+
+}  // namespace detail
+
+const char* kernel_isa() {
+#if defined(__AVX2__) && defined(__FMA__)
+  return "avx2-fma";
+#else
+  return "generic";
+#endif
+}
 
 // ------------------------------------------------------------------------------------------ build
 
@@ -220,6 +440,8 @@ Network::Network(std::vector<LayerSpec> layers, WeightMap weights)
       if (L.in_features < 1) fail("in_features: expected ≥ 1, got " + std::to_string(L.in_features));
       op.kind = Kind::Linear;
       op.weight = param("weight", L.out_features, L.in_features, false);
+      op.packed.pack(op.weight);
+      op.packed_gemm.pack(op.weight);
       if (L.bias) {
         const RowMatrixXf& b = param("bias", 1, L.out_features, true);
         op.bias = Eigen::Map<const Eigen::VectorXf>(b.data(), b.size());
@@ -346,6 +568,7 @@ void Network::split_condition_layers() {
     op.cond_tail = cond_dim_;
     op.weight_head = op.weight.leftCols(head);
     op.weight_cond = op.weight.rightCols(C);
+    op.packed_head.pack(op.weight_head);
     op.cache_offset = cache_per_row_;
     op.cache_slot = cache_slots_++;
     cache_per_row_ += static_cast<std::size_t>(C + widths_[op.out]);
@@ -368,9 +591,11 @@ Workspace Network::make_workspace(int max_rows) const {
 
 // ---------------------------------------------------------------------------------------- forward
 
-void Network::run(Index B, float* buf, Workspace* ws) const {
+void Network::run(Index B, float* buf, Workspace* ws, int op_begin, int op_end) const {
   auto ptr = [&](int id) { return buf + B * static_cast<Index>(offsets_[id]); };
-  for (const Op& op : ops_) {
+  if (op_end < 0) op_end = static_cast<int>(ops_.size());
+  for (int op_index = op_begin; op_index < op_end; ++op_index) {
+    const Op& op = ops_[static_cast<std::size_t>(op_index)];
     const Index w = widths_[op.out];
     float* y = ptr(op.out);
     switch (op.kind) {
@@ -394,17 +619,15 @@ void Network::run(Index B, float* buf, Workspace* ws) const {
               valid = 1;
             }
           }
-          linear_small(op.weight_head, a, in, B, y);
+          detail::linear_small(op.weight_head, &op.packed_head, a, in, B, y);
           for (Index r = 0; r < B; ++r)
             Eigen::Map<Eigen::VectorXf>(y + r * w, w) += Eigen::Map<const Eigen::VectorXf>(
                 ws->cond_cache_.data() + static_cast<std::size_t>(r) * per_row + op.cache_offset + C, w);
         } else if (B <= kMaxSmallBatch) {
-          linear_small(op.weight, a, in, B, y);
+          detail::linear_small(op.weight, &op.packed, a, in, B, y);
           if (op.bias.size()) RowMap(y, B, w).rowwise() += op.bias.transpose();
         } else {
-          RowMap Y(y, B, w);
-          Y.noalias() = ConstRowMap(a, B, in) * op.weight.transpose();
-          if (op.bias.size()) Y.rowwise() += op.bias.transpose();
+          detail::linear_batch(op.weight, &op.packed_gemm, op.bias, a, B, y);
         }
         break;
       }
@@ -535,6 +758,13 @@ void Network::forward_one(const float* x, float t, const float* cond, float* out
 
 void Network::forward_rows(const float* x, const float* t, const float* cond, int rows, float* out,
                            Workspace& ws) const {
+  if (out == nullptr) throw std::invalid_argument("out: null pointer");
+  begin_rows(x, t, cond, rows, ws);
+  run(rows, ws.buffer_.data(), ws.owner_ == id_ ? &ws : nullptr);  // another network's workspace: no cache
+  end_rows(rows, out, ws);
+}
+
+void Network::begin_rows(const float* x, const float* t, const float* cond, int rows, Workspace& ws) const {
   if (ws.buffer_.size() != workspace_size_ * static_cast<std::size_t>(ws.max_rows_) || ws.max_rows_ < 1)
     throw std::invalid_argument("ws: workspace holds " + std::to_string(ws.buffer_.size()) + " floats, this network needs " +
                                 std::to_string(workspace_size_) + " per row (use make_workspace() of the same network)");
@@ -542,7 +772,6 @@ void Network::forward_rows(const float* x, const float* t, const float* cond, in
     throw std::invalid_argument("rows: expected 1..." + std::to_string(ws.max_rows_) + " (workspace capacity), got " +
                                 std::to_string(rows));
   if (x == nullptr) throw std::invalid_argument("x: null pointer");
-  if (out == nullptr) throw std::invalid_argument("out: null pointer");
   if (uses_time_ && t == nullptr) throw std::invalid_argument("t: null pointer but the network has a time input");
   if (cond_dim_ > 0 && cond == nullptr)
     throw std::invalid_argument("cond: null pointer but cond_dim is " + std::to_string(cond_dim_));
@@ -567,9 +796,54 @@ void Network::forward_rows(const float* x, const float* t, const float* cond, in
       cs[k] = cond[k];
     }
   }
-  run(B, buf, ws.owner_ == id_ ? &ws : nullptr);  // another network's workspace: no cache
-  const float* o = buf + B * static_cast<Index>(offsets_[out_id_]);
-  std::copy(o, o + B * output_dim_, out);
+}
+
+namespace {
+// The checks of the staged calls build their messages only on failure (the batch-1 path must not allocate).
+void check_rows(int rows, int max_rows) {
+  if (rows < 1 || rows > max_rows)
+    throw std::invalid_argument("rows: expected 1..." + std::to_string(max_rows) + " (workspace capacity), got " +
+                                std::to_string(rows));
+}
+void check_op_range(int op_begin, int op_end, int num_ops) {
+  if (!(0 <= op_begin && op_begin <= op_end && op_end <= num_ops))
+    throw std::invalid_argument("op_begin, op_end: expected 0 <= op_begin <= op_end <= " + std::to_string(num_ops) +
+                                ", got " + std::to_string(op_begin) + ", " + std::to_string(op_end));
+}
+}  // namespace
+
+void Network::run_rows(int rows, Workspace& ws, int op_begin, int op_end) const {
+  check_rows(rows, ws.max_rows_);
+  check_op_range(op_begin, op_end, num_ops());
+  run(rows, ws.buffer_.data(), ws.owner_ == id_ ? &ws : nullptr, op_begin, op_end);
+}
+
+void Network::end_rows(int rows, float* out, Workspace& ws) const {
+  if (out == nullptr) throw std::invalid_argument("out: null pointer");
+  check_rows(rows, ws.max_rows_);
+  const float* o = ws.buffer_.data() + static_cast<Index>(rows) * static_cast<Index>(offsets_[out_id_]);
+  std::copy(o, o + static_cast<Index>(rows) * output_dim_, out);
+}
+
+void Network::begin_batch(const Eigen::Ref<const RowMatrixXf>& x, const Eigen::Ref<const Eigen::VectorXf>& t,
+                          const Eigen::Ref<const RowMatrixXf>& cond, float* buf) const {
+  check_batch(x, t, cond);
+  load_inputs(x, t, cond, buf);
+}
+
+void Network::run_batch(Index B, float* buf, int op_begin, int op_end) const {
+  check_op_range(op_begin, op_end, num_ops());
+  run(B, buf, nullptr, op_begin, op_end);
+}
+
+std::size_t Network::weight_floats(int op_begin, int op_end) const {
+  std::size_t n = 0;
+  for (int k = std::max(op_begin, 0); k < std::min(op_end, num_ops()); ++k) {
+    const Op& op = ops_[static_cast<std::size_t>(k)];
+    if (op.kind != Kind::Linear) continue;
+    n += static_cast<std::size_t>(op.cond_tail > 0 ? op.weight_head.size() : op.weight.size());
+  }
+  return n;
 }
 
 // ------------------------------------------------------------------------------------------- VJP

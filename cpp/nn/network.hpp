@@ -77,6 +77,49 @@ struct LayerSpec {
 using WeightMap = std::map<std::string, RowMatrixXf>;
 
 namespace detail {
+/// Weights of one linear layer re-laid out for the small-batch kernel (internal): for each block
+/// of 4 output rows, ceil(in/8) chunks of 32 floats [w_r[8c..8c+8) for r = 4b..4b+3], zero-padded
+/// past `in`, 32-byte aligned, so the kernel reads one sequential stream. Rows past the last full
+/// block (out % 4) are not packed; the kernel reads them from the original matrix.
+struct PackedLinear {
+  AlignedVector<float> data;  ///< blocks × chunks × 32 floats
+  Eigen::Index out = 0, in = 0, blocks = 0, chunks = 0;
+  /// Packs W (out×in row-major).
+  void pack(const RowMatrixXf& W);
+  bool empty() const { return data.empty(); }
+};
+
+/// Y (B×out, row-major) = A W^T for 1 ≤ B ≤ Network::kMaxSmallBatch, allocation-free; row b of A
+/// starts at a + b·stride and its first W.cols() floats are used. Rows are taken in pairs by the
+/// AVX2 kernel, an odd last row by Eigen's row-major GEMV or, with `packed`, by a kernel that sums
+/// each output in exactly that GEMV's order. `packed` (may be null or empty) holds W packed: the
+/// results are bit-identical with and without it (the packed kernels only read the same weights
+/// in a different memory order, as one prefetched stream).
+void linear_small(const RowMatrixXf& W, const PackedLinear* packed, const float* a, Eigen::Index stride,
+                  Eigen::Index B, float* y);
+
+/// Weights of one linear layer packed for the batched kernel (internal): for each block of 16
+/// output features, `in` rows of 16 floats (W^T[k, 16b..16b+16)), 32-byte aligned. Empty unless
+/// the layer's shape is one where Eigen's GEMM sums every output as one FMA chain over k in order
+/// (see linear_batch), the only case this kernel reproduces bit for bit.
+struct PackedGemm {
+  AlignedVector<float> data;  ///< (out/16) × in × 16 floats
+  Eigen::Index out = 0, in = 0;
+  /// Packs W (out×in) when out % 16 == 0 and out % 24 is 0 or 16 (the row panels of Eigen's
+  /// 24×4 float kernel whose outputs are plain FMA chains); otherwise leaves data empty.
+  void pack(const RowMatrixXf& W);
+  bool empty() const { return data.empty(); }
+};
+
+/// Y (B×out) = A W^T (+ bias) for the batched path (B > Network::kMaxSmallBatch), A B×in row-major.
+/// Bit-identical to Eigen's `Y.noalias() = A * W.transpose(); Y.rowwise() += bias` (which it
+/// replaces): with `packed` non-empty and the depth in one block of Eigen's blocking (kc ≥ in),
+/// every output is acc = fma(A[i,k], W[j,k], acc) for k = 0..in-1 from acc = 0, then (acc + 0) + b,
+/// which this AVX2 6×16 kernel computes with W read packed once per 16 columns; otherwise it
+/// calls Eigen. bias may be empty.
+void linear_batch(const RowMatrixXf& W, const PackedGemm* packed, const Eigen::VectorXf& bias, const float* a,
+                  Eigen::Index B, float* y);
+
 /// One compiled layer (internal).
 struct Op {
   enum class Kind { Linear, ReLU, SiLU, GELU, Mish, LayerNorm, TimeEmbedding, Concat, Add, FiLM };
@@ -99,6 +142,9 @@ struct Op {
   int cond_tail = 0;
   RowMatrixXf weight_head;        ///< out×(in-C) = weight.leftCols(in-C)
   RowMatrixXf weight_cond;        ///< out×C = weight.rightCols(C)
+  PackedLinear packed;            ///< linear: weight packed for linear_small
+  PackedLinear packed_head;       ///< linear with cond_tail: weight_head packed
+  PackedGemm packed_gemm;         ///< linear: weight packed for linear_batch (eligible shapes)
   std::size_t cache_offset = 0;   ///< start of this op's [cond (C), value (out)] in a cache row
   int cache_slot = 0;             ///< index among the cached ops (validity flags)
 };
@@ -171,6 +217,33 @@ class Network {
   /// and unconditional rows cost far less than two forward_one calls.
   void forward_rows(const float* x, const float* t, const float* cond, int rows, float* out, Workspace& ws) const;
 
+  // ---- Staged evaluation: the ops of one evaluation split over two threads (ComposedField runs
+  // the prior's first ops on the calling thread and the rest on its helper). Each part is the
+  // same code as the whole, so results are bit-identical to forward_rows / forward.
+  /// Number of compiled ops (layers other than inputs); op ranges below index them.
+  int num_ops() const { return static_cast<int>(ops_.size()); }
+  /// Weight floats the linear ops in [op_begin, op_end) read per evaluation (their cost proxy;
+  /// a linear with a cached condition counts only its head columns).
+  std::size_t weight_floats(int op_begin, int op_end) const;
+  /// Small batch, part 1: the checks and input copy of forward_rows (same arguments).
+  void begin_rows(const float* x, const float* t, const float* cond, int rows, Workspace& ws) const;
+  /// Small batch: ops [op_begin, op_end) on the rows loaded by begin_rows (0 ≤ op_begin ≤ op_end ≤ num_ops()).
+  void run_rows(int rows, Workspace& ws, int op_begin, int op_end) const;
+  /// Small batch, last part: copies the output (rows×output_dim) of a finished evaluation.
+  void end_rows(int rows, float* out, Workspace& ws) const;
+  /// Floats of the buffer of a batched evaluation per row (forward's B·floats_per_row() scratch).
+  std::size_t floats_per_row() const { return workspace_size_; }
+  /// Batched, part 1: the checks and input copy of forward; buf holds B·floats_per_row() floats
+  /// and must be aligned like Eigen's allocations (AlignedVector).
+  void begin_batch(const Eigen::Ref<const RowMatrixXf>& x, const Eigen::Ref<const Eigen::VectorXf>& t,
+                   const Eigen::Ref<const RowMatrixXf>& cond, float* buf) const;
+  /// Batched: ops [op_begin, op_end) of forward on the B rows loaded by begin_batch.
+  void run_batch(Eigen::Index B, float* buf, int op_begin, int op_end) const;
+  /// Batched: the output rows (B×output_dim, row-major) inside buf after every op has run.
+  const float* batch_output(Eigen::Index B, const float* buf) const {
+    return buf + B * static_cast<Eigen::Index>(offsets_[out_id_]);
+  }
+
   /// Input VJP: x_grad = d<out_grad, f(x,t,cond)>/dx, B×input_dim (resized).
   void input_vjp(const Eigen::Ref<const RowMatrixXf>& x, const Eigen::Ref<const Eigen::VectorXf>& t,
                  const Eigen::Ref<const RowMatrixXf>& cond, const Eigen::Ref<const RowMatrixXf>& out_grad,
@@ -184,7 +257,7 @@ class Network {
                    const Eigen::Ref<const RowMatrixXf>& cond, float* buf) const;
   /// Evaluate every op on B rows; tensor k occupies buf[B·offsets_[k] ...] as B×width row-major.
   /// ws: the caller's workspace for the condition cache (small batches only), or nullptr.
-  void run(Eigen::Index B, float* buf, Workspace* ws = nullptr) const;
+  void run(Eigen::Index B, float* buf, Workspace* ws = nullptr, int op_begin = 0, int op_end = -1) const;
   void split_condition_layers();
 
   std::vector<LayerSpec> layers_;
@@ -200,6 +273,11 @@ class Network {
   std::size_t cache_per_row_ = 0;    ///< floats of the condition cache per row
   int cache_slots_ = 0;              ///< number of ops using the condition cache
 };
+
+/// Instruction set of the linear kernels this build uses: "avx2-fma" (x86-64-v3, the default build)
+/// or "generic" (EA_PORTABLE or another architecture: Eigen's kernels only). Results are
+/// bit-reproducible within one ISA; the two sum in different orders.
+const char* kernel_isa();
 
 /// Options of denoiser_spec().
 struct DenoiserOptions {

@@ -190,8 +190,11 @@ DualPandaScene::DualPandaScene(const DualPandaOptions& options) : options_(optio
 void DualPandaScene::setup_arm(Arm& arm, const std::string& name) {
   arm.owner_ = this;
   arm.name_ = name;
-  arm.chain_ = std::make_shared<kinematics::Chain>(kinematics::panda_chain(options_.urdf_path, name));
   const int b = arm.body_id_;
+  // The IK chain reads the same parsed URDF model the arm's multibody was built from.
+  arm.chain_ = std::make_shared<kinematics::Chain>(
+      kinematics::Chain::from_model(scene_.model(b), "panda_link0", "panda_grasptarget"));
+  arm.chain_->set_base_pose(kinematics::dual_arm_base_pose(name));
   for (int i = 0; i < 7; ++i) arm.arm_joints_[i] = scene_.joint_index(b, kArmJoints[i]);
   arm.finger_joints_ = {scene_.joint_index(b, "panda_finger_joint1"), scene_.joint_index(b, "panda_finger_joint2")};
   arm.hand_link_ = scene_.link_index(b, "panda_hand");

@@ -38,9 +38,23 @@
 #include <vector>
 
 #include "render/geometry.hpp"
-#include "sim/urdf.hpp"
+#include "urdf/model.hpp"
 
 namespace ea::sim {
+
+// The URDF model (cpp/urdf/model.hpp) under the names the scene's API has always used.
+using urdf::CollisionElement;
+using urdf::ContactParams;
+using urdf::Geometry;
+using urdf::JointType;
+using urdf::LinkModel;
+using urdf::RobotModel;
+using urdf::ShapeType;
+using urdf::TriangleMesh;
+using urdf::VisualElement;
+using urdf::load_mesh;
+using urdf::parse_urdf_file;
+using urdf::parse_urdf_string;
 
 /// World and solver settings. Defaults are pybullet's (3.2.x) so the two are directly comparable.
 struct SceneOptions {

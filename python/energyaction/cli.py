@@ -23,7 +23,8 @@ _positive_int = _int_at_least(1, "positive")
 _non_negative_int = _int_at_least(0, "non-negative")
 
 
-def _cmd_demo(args: argparse.Namespace) -> int:
+def _cmd_demo_analytic(args: argparse.Namespace) -> int:
+    """``energyaction demo-analytic``: the analytic 2-D composition demo (``make demo`` runs ``demo``)."""
     from . import demo_analytic
 
     demo_analytic.run(num_samples=args.samples, flow_steps=args.flow_steps, ddim_steps=args.ddim_steps,
@@ -63,17 +64,17 @@ def build_parser(argv: Optional[List[str]] = None) -> argparse.ArgumentParser:
                         help="print the package version (and the compiled core's) and exit")
     sub = parser.add_subparsers(dest="command", metavar="command")
     sub.required = True
-    demo = sub.add_parser("demo-analytic", help="analytic composition demo (two 2-D Gaussian arms + coupling prior)",
+    analytic = sub.add_parser("demo-analytic", help="analytic composition demo (two 2-D Gaussian arms + coupling prior)",
                           description="Compose two 2-D Gaussian arm fields with a coupling prior, sample with flow "
                                       "Euler, DDIM and a mixed flow + diffusion pair, print the statistics against "
                                       "the closed-form product and write <out>/composition.png.")
-    demo.add_argument("--samples", type=_positive_int, default=20000, help="number of samples (default 20000)")
-    demo.add_argument("--flow-steps", type=_positive_int, default=200, help="flow Euler steps (default 200)")
-    demo.add_argument("--ddim-steps", type=_positive_int, default=300, help="DDIM steps (default 300, <= 1000)")
-    demo.add_argument("--seed", type=_non_negative_int, default=0, help="seed of the initial noise (default 0)")
-    demo.add_argument("--out", default="runs/demo", help="output directory (default runs/demo)")
-    demo.add_argument("--no-plot", action="store_true", help="skip the PNG")
-    demo.set_defaults(func=_cmd_demo)
+    analytic.add_argument("--samples", type=_positive_int, default=20000, help="number of samples (default 20000)")
+    analytic.add_argument("--flow-steps", type=_positive_int, default=200, help="flow Euler steps (default 200)")
+    analytic.add_argument("--ddim-steps", type=_positive_int, default=300, help="DDIM steps (default 300, <= 1000)")
+    analytic.add_argument("--seed", type=_non_negative_int, default=0, help="seed of the initial noise (default 0)")
+    analytic.add_argument("--out", default="runs/demo", help="output directory (default runs/demo)")
+    analytic.add_argument("--no-plot", action="store_true", help="skip the PNG")
+    analytic.set_defaults(func=_cmd_demo_analytic)
     from . import collect as collect_mod
     collect = sub.add_parser("collect", help="expert demonstrations of a task to HDF5 (resumable)",
                              description=(collect_mod.__doc__ or "").split("\n\n")[0])

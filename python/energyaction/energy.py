@@ -11,7 +11,10 @@ Coordination terms (:data:`TERM_NAMES` order), on positions ``p`` unless stated:
 ``velocity`` ``sum_i |p_t - p_{t-1}|^2``; ``acceleration`` ``sum_i |p_t - 2p_{t-1} + p_{t-2}|^2``;
 ``jerk`` ``sum_i |p_t - 3p_{t-1} + 3p_{t-2} - p_{t-3}|^2``; ``sync`` ``(n_L - n_R)^2 + |v_L/n_L - v_R/n_R|^2``
 with ``v_i = p_t - p_{t-1}``, ``n_i = sqrt(|v_i|^2 + sync_eps^2)`` (finite gradients at zero
-velocity); ``ee`` ``max(0, d_ee - |p_L - p_R|)^2``; ``joint``: ``max(0, d_joint - |j_L - j_R|)^2``
+velocity); ``ee`` ``max(0, d_ee - |p_L - p_R|)^2`` (``ee_mode="tcp_distance"``, the paper's) or
+``max(0, d_hand - hand clearance)^2`` (``"hand_capsules"``: each Panda hand a capsule rigidly attached
+to its commanded TCP pose, segment along the finger-opening axis; orientation-aware, no IK;
+:attr:`CoordinationResult.hand_clearance`); ``joint``: ``max(0, d_joint - |j_L - j_R|)^2``
 (``joint_mode="joint_space"``, the paper's) or ``max(0, d_link - min capsule distance)^2``
 (``"link_distance"``), with ``j_i`` the full-pose IK of the candidate from the current joints and
 the gradient through the IK solution ``dj = J^+ [dp; dw]`` (implicit function theorem).
@@ -42,7 +45,7 @@ from __future__ import annotations
 
 import dataclasses
 import numbers
-from typing import Any, Dict, List, Mapping, Optional, Sequence, Union
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -56,7 +59,7 @@ _e = _core.energy
 __all__ = [
     "TERM_NAMES", "TRACE_COLUMNS", "HISTORY_DIM", "JOINTS_DIM", "CONTEXT_DIM", "WEIGHT_INPUT_DIM", "ACTION_AXES",
     "CoordinationParams", "CoordinationEnergy", "CoordinationResult", "CompositionalEnergy", "TotalEnergy",
-    "TotalResult", "GammaSchedule", "GuidedField", "guided_condition", "split_condition", "pad_history",
+    "TotalResult", "hand_clearance", "GammaSchedule", "GuidedField", "guided_condition", "split_condition", "pad_history",
     "Landscape", "landscape", "EnergyAwareResult", "Calibration", "adaptive_step_count", "sample_adaptive",
     "sample_early_stop", "calibrate_thresholds", "quantile",
 ]
@@ -154,6 +157,15 @@ class CoordinationParams:
             (authors' code; paper 0.001).
         d_link: capsule-surface clearance (m), ``joint_mode="link_distance"``. Default 0.05.
         joint_mode: "joint_space" (paper, reference) or "link_distance".
+        ee_mode: "tcp_distance" (paper, reference: ``d_ee - |p_L - p_R|``) or "hand_capsules"
+            (``d_hand - clearance`` of the two hands' capsules; parallel hands side by side touch at
+            a TCP distance of 0.2 m, hands facing each other far closer, which no single ``d_ee``
+            separates).
+        d_hand: hand-capsule surface clearance (m) below which E_ee fires, ``ee_mode="hand_capsules"``.
+            Default 0.03 (the experts keep >= 0.040 m at every keypose of the 13 bimanual tasks).
+        hand_half_width, hand_radius, hand_offset: the capsule (m): segment half-length along the
+            hand's y axis, radius, and its centre's distance behind the TCP along the hand's z axis.
+            Defaults 0.07 / 0.03 / 0.076 enclose the Panda hand's collision box.
         sync_eps: smooth-norm epsilon of the sync term (m); direction differences of motions
             much smaller than this fade out. Default 0.01.
         distance_eps: smooth-norm epsilon of the distance terms.
@@ -166,6 +178,11 @@ class CoordinationParams:
     d_joint: float = 0.12
     d_link: float = 0.05
     joint_mode: str = "joint_space"
+    ee_mode: str = "tcp_distance"
+    d_hand: float = 0.03
+    hand_half_width: float = 0.07
+    hand_radius: float = 0.03
+    hand_offset: float = 0.076
     sync_eps: float = 0.01
     distance_eps: float = 1e-9
     lam: float = 1.0
@@ -187,12 +204,26 @@ class CoordinationParams:
                 if not isinstance(value, str):
                     raise ValueError(f"joint_mode: expected 'joint_space' or 'link_distance', got {value!r}")
                 p.joint_mode = value
+            elif f.name == "ee_mode":
+                if not isinstance(value, str):
+                    raise ValueError(f"ee_mode: expected 'tcp_distance' or 'hand_capsules', got {value!r}")
+                p.ee_mode = value
             elif f.name == "ik_max_iterations":
                 setattr(p, f.name, _int(f.name, value, 1))
             else:
                 setattr(p, f.name, _real(f.name, value))
         p.validate()
         return p
+
+
+def hand_clearance(action, params: Optional[CoordinationParams] = None) -> np.ndarray:
+    """(B,) hand-capsule clearance (m) of bimanual actions ``action`` (B, 16) or (16,): the surface
+    distance between the two hands' capsules at the commanded TCP poses (``params``' hand geometry,
+    default :class:`CoordinationParams`); negative where the capsules overlap."""
+    p = CoordinationParams() if params is None else params
+    if not isinstance(p, CoordinationParams):
+        raise ValueError(f"params: expected CoordinationParams, got {type(p).__name__}")
+    return np.asarray(_e.hand_clearance(_matrix("action", action, 16), p._to_core()))
 
 
 @dataclasses.dataclass
@@ -206,6 +237,7 @@ class CoordinationResult:
         joints: (B, 14) IK solutions [j_L; j_R] (rad). ik_converged: (B, 2) bool.
         ik_error: (B, 2) final IK position errors (m).
         link_distance: (B,) min capsule distance (m) in link_distance mode, else None.
+        hand_clearance: (B,) hand-capsule clearance (m) in ``ee_mode="hand_capsules"``, else None.
     """
 
     energy: np.ndarray
@@ -217,6 +249,7 @@ class CoordinationResult:
     ik_converged: np.ndarray
     ik_error: np.ndarray
     link_distance: Optional[np.ndarray]
+    hand_clearance: Optional[np.ndarray] = None
 
     def term(self, name: str) -> np.ndarray:
         """(B,) values of the term ``name`` (one of :data:`TERM_NAMES`)."""
@@ -293,7 +326,8 @@ class CoordinationEnergy:
             grad=r["grad"] if gradient != "none" else None,
             term_grads=r["term_grads"].reshape(B, 6, 16) if gradient == "per_term" else None,
             joints=r["joints"], ik_converged=r["ik_converged"] > 0.5, ik_error=r["ik_error"],
-            link_distance=r["link_distance"] if self.params.joint_mode == "link_distance" else None)
+            link_distance=r["link_distance"] if self.params.joint_mode == "link_distance" else None,
+            hand_clearance=r["hand_clearance"] if self.params.ee_mode == "hand_capsules" else None)
 
     def weights(self, action, history) -> np.ndarray:
         """(B, 6) adaptive weights of the candidates (uniform without a weight network)."""
@@ -428,8 +462,16 @@ class GammaSchedule:
 
     Default ``gamma_max = 1, power = 2`` on [0, 1], ``max_norm = 1``: off at s = 0 (x1_hat is pure
     noise there), growing quadratically; the clip bounds a 5-step sampler's correction to about
-    0.1 m per step where E_coord is stiff (the sync term at small velocities). Provisional, to be
-    re-chosen by the evaluation ablation. ``gamma_max = 0`` is exact composition.
+    0.1 m per step where E_coord is stiff (the sync term at small velocities). ``gamma_max = 0`` is
+    exact composition. These are the library's neutral defaults; the evaluated methods use
+    ``energyaction.eval.methods.MethodOptions`` (``gamma_max``, ``ee_weight``; measured ablation in
+    docs/results/README.md).
+
+    ``fixed_weights`` (6 values >= 0, :data:`TERM_NAMES` order) add a fixed, non-learned weight to
+    each term in the guidance gradient, ``gamma(s) J_dec^T sum_k (lam w_k + beta_k) grad E_k``: the
+    learned softmax weights give a rarely active safety term almost no weight (it is zero on nearly
+    every training candidate), so a hinge term needs its own. The energy itself (E_coord,
+    Algorithms 1/2, landscapes) is unchanged. All zeros (default) is the paper's guidance, bit for bit.
     """
 
     gamma_max: float = 1.0
@@ -437,14 +479,22 @@ class GammaSchedule:
     s_start: float = 0.0
     s_end: float = 1.0
     max_norm: float = 1.0
+    fixed_weights: Tuple[float, ...] = (0.0,) * 6
 
     def __post_init__(self):
         self._to_core()
 
     def _to_core(self):
+        try:
+            gains = np.asarray(self.fixed_weights, dtype=np.float64)
+        except (TypeError, ValueError):
+            gains = None
+        if gains is None or gains.shape != (len(TERM_NAMES),) or not np.all(np.isfinite(gains)) or np.any(gains < 0):
+            raise ValueError(f"fixed_weights: expected {len(TERM_NAMES)} finite values >= 0 in the order "
+                             f"{TERM_NAMES}, got {self.fixed_weights!r}")
         return _e.GammaSchedule(_real("gamma_max", self.gamma_max), _real("power", self.power),
                                 _real("s_start", self.s_start), _real("s_end", self.s_end),
-                                float(self.max_norm))
+                                float(self.max_norm), [float(g) for g in gains])
 
     def __call__(self, s: float) -> float:
         return float(self._to_core()(_real("s", s)))

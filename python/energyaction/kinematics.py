@@ -122,9 +122,11 @@ class Chain:
     def from_urdf(cls, path: str, base_link: str, tip_link: str) -> "Chain":
         """Parse the URDF at ``path`` and extract the chain ``base_link`` -> ``tip_link``.
 
-        Raises FileNotFoundError (missing file) or ValueError (malformed URDF, non-finite or
-        non-positive inertial/geometry values, unsupported joint, unknown link, tip not reachable from
-        base; the same checks and messages as :meth:`energyaction.sim.Scene.load_urdf`); messages name the file.
+        Raises FileNotFoundError (missing file), :class:`energyaction.errors.FileFormatError` (a
+        ValueError: malformed URDF, non-finite or non-positive inertial/geometry values, unsupported
+        joint; the simulator's loader, so the same checks and messages as
+        :meth:`energyaction.sim.Scene.load_urdf`) or ValueError naming ``base_link``/``tip_link``
+        (unknown link, tip not reachable from base); messages name the file.
         """
         import os
 

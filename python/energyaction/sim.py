@@ -205,8 +205,7 @@ class JointInfo:
 
 
 def _joint_type_name(t) -> str:
-    return {_s.JointType.Revolute: "revolute", _s.JointType.Continuous: "continuous",
-            _s.JointType.Prismatic: "prismatic", _s.JointType.Fixed: "fixed"}[t]
+    return t.name  # the C++ enum is bound with the URDF spellings ("revolute", ...)
 
 
 # ------------------------------------------------------------------ Scene
@@ -262,8 +261,8 @@ class Scene:
         ``position`` (3,) m, ``orientation`` (4,) xyzw. ``merge_fixed_links`` simulates links on
         fixed joints as part of their parent's rigid body (same dynamics, faster; link indices,
         poses and contacts stay per URDF link; merged links share contact parameters). Returns the
-        body id. Raises FileNotFoundError for a missing file and ValueError naming the file for
-        malformed URDFs.
+        body id. Raises FileNotFoundError for a missing file and
+        :class:`energyaction.errors.FileFormatError` (a ValueError) naming the file for malformed URDFs.
         """
         path = os.fspath(urdf_path)
         if not os.path.isfile(path):

@@ -63,6 +63,24 @@ Case case_from_joints(const kin::Chain& left, const kin::Chain& right, const Eig
   return c;
 }
 
+/// Downward left hand at (0.5, gap/2, 0.3); right hand rotated by `right_turn` (applied to the left
+/// hand's orientation) at (0.53, -gap/2, 0.3 + right_lift); candidate = FK of both IK solutions.
+Case facing_hands_case(const kin::Chain& left, const kin::Chain& right, double gap, const Eigen::Matrix3d& right_turn,
+                       double right_lift, std::mt19937_64& rng) {
+  kin::IkOptions opt;
+  opt.rest_pose = kin::panda_home_q();
+  opt.position_tolerance = 1e-12;
+  opt.orientation_tolerance = 1e-12;
+  Eigen::Isometry3d Tl = Eigen::Isometry3d::Identity(), Tr = Eigen::Isometry3d::Identity();
+  Tl.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  Tr.linear() = right_turn * Tl.linear();
+  Tl.translation() << 0.5, gap / 2, 0.3;
+  Tr.translation() << 0.53, -gap / 2, 0.3 + right_lift;
+  const kin::IkResult rl = left.ik(Tl, kin::panda_home_q(), opt), rr = right.ik(Tr, kin::panda_home_q(), opt);
+  EXPECT_TRUE(rl.converged && rr.converged) << "gap " << gap;
+  return case_from_joints(left, right, rl.q, rr.q, rng);
+}
+
 /// Central differences of all six terms and E_coord w.r.t. the 16 action entries.
 void check_gradients(const CoordinationEnergy& E, const Case& c, double step, double tol, bool expect_joint_active) {
   CoordinationEval ev;
@@ -121,22 +139,12 @@ TEST(EnergyCoordination, LinkDistanceGradientThroughIkMatchesCentralDifferences)
   prm.d_link = 0.25;
   const CoordinationEnergy E(prm, L, R);
   std::mt19937_64 rng(8);
-  kin::IkOptions opt;
-  opt.rest_pose = kin::panda_home_q();
-  opt.position_tolerance = 1e-12;
-  opt.orientation_tolerance = 1e-12;
   // Hands reaching toward each other near the middle of the table. Asymmetric poses: where two
   // capsule segments intersect exactly the distance has a kink (|.|) and no derivative.
+  const Eigen::Matrix3d turn = Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ()).toRotationMatrix();
   const double gaps[] = {0.12, 0.2, 0.3};
   for (double gap : gaps) {
-    Eigen::Isometry3d Tl = Eigen::Isometry3d::Identity(), Tr = Eigen::Isometry3d::Identity();
-    Tl.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
-    Tr.linear() = Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ()).toRotationMatrix() * Tl.linear();
-    Tl.translation() << 0.5, gap / 2, 0.3;
-    Tr.translation() << 0.53, -gap / 2, 0.34;
-    const kin::IkResult rl = L->ik(Tl, kin::panda_home_q(), opt), rr = R->ik(Tr, kin::panda_home_q(), opt);
-    ASSERT_TRUE(rl.converged && rr.converged);
-    const Case c = case_from_joints(*L, *R, rl.q, rr.q, rng);
+    const Case c = facing_hands_case(*L, *R, gap, turn, 0.04, rng);
     CoordinationEval ev;
     E.evaluate(c.action, c.history, c.joints, GradientMode::none, ev);
     ASSERT_EQ(ev.link_distance.size(), 1);
@@ -294,4 +302,49 @@ TEST(EnergyCoordination, BadInputNamesArgument) {
   CoordinationParams bad;
   bad.d_ee = -1;
   EXPECT_THROW(CoordinationEnergy(bad, L, R), std::invalid_argument);
+}
+
+TEST(EnergyCoordination, HandCapsuleClearanceOfParallelAndFacingHands) {
+  CoordinationParams prm;
+  prm.ee_mode = ea::energy::EndEffectorTermMode::hand_capsules;
+  // Hands pointing down (180° about x): hand y along world -y, the hands side by side along y
+  // share one line, so the clearance is the TCP distance minus 2 × (half-width + radius) = D - 0.2.
+  for (double D : {0.15, 0.2, 0.24, 0.3}) {
+    const double a[16] = {0.5, D / 2, 0.2, 1, 0, 0, 0, 1, 0.5, -D / 2, 0.2, 1, 0, 0, 0, 1};
+    EXPECT_NEAR(ea::energy::hand_clearance(a, a + 8, prm, nullptr), D - 0.2, 1e-12) << D;
+  }
+  // Facing each other (left hand's z along -y, right's along +y) 0.167 m apart, as lift_ball's expert
+  // holds them: the capsules sit behind the TCPs, clearance 0.167 + 2 × 0.076 - 2 × 0.03.
+  const Eigen::Quaterniond qL(Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX()));   // z → -y
+  const Eigen::Quaterniond qR(Eigen::AngleAxisd(-M_PI / 2, Eigen::Vector3d::UnitX()));  // z → +y
+  const double f[16] = {0.5, 0.0835, 0.2, qL.x(), qL.y(), qL.z(), qL.w(), 0,
+                        0.5, -0.0835, 0.2, qR.x(), qR.y(), qR.z(), qR.w(), 0};
+  EXPECT_NEAR(ea::energy::hand_clearance(f, f + 8, prm, nullptr), 0.167 + 2 * 0.076 - 0.06, 1e-9);
+  // Quaternion norm does not matter.
+  double g[16];
+  std::copy(f, f + 16, g);
+  for (int k = 3; k < 7; ++k) g[k] *= 3.0;
+  EXPECT_NEAR(ea::energy::hand_clearance(g, g + 8, prm, nullptr), ea::energy::hand_clearance(f, f + 8, prm, nullptr),
+              1e-12);
+}
+
+TEST(EnergyCoordination, HandCapsuleGradientMatchesCentralDifferences) {
+  const auto L = arm("left"), R = arm("right");
+  CoordinationParams prm;
+  prm.ee_mode = ea::energy::EndEffectorTermMode::hand_capsules;
+  prm.d_hand = 0.15;  // active at every gap below
+  const CoordinationEnergy E(prm, L, R);
+  std::mt19937_64 rng(5);
+  // Skewed hands (unique closest points, interior or at one segment's end).
+  const Eigen::Matrix3d turn = (Eigen::AngleAxisd(0.5, Eigen::Vector3d::UnitZ()) *
+                                Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitY())).toRotationMatrix();
+  for (double gap : {0.18, 0.24, 0.3}) {
+    const Case c = facing_hands_case(*L, *R, gap, turn, 0.03, rng);
+    CoordinationEval ev;
+    E.evaluate(c.action, c.history, c.joints, GradientMode::none, ev);
+    ASSERT_EQ(ev.hand_clearance.size(), 1);
+    ASSERT_GT(ev.terms(0, 4), 0.0);
+    SCOPED_TRACE("gap " + std::to_string(gap) + " hand clearance " + std::to_string(ev.hand_clearance[0]));
+    check_gradients(E, c, 1e-6, 2e-5, false);
+  }
 }

@@ -160,3 +160,50 @@ TEST(EnergyGuidance, BadArgumentsNamed) {
   expect_arg([&] { guided.evaluate(RowMatrixXd::Zero(2, 19), 0.5, sc.context(2), true, out); }, "x");
   expect_arg([&] { guided.evaluate(RowMatrixXd::Zero(2, 20), 1.5, sc.context(2), true, out); }, "s");
 }
+
+TEST(EnergyGuidance, FixedWeightsZeroIsThePapersGuidanceBitForBit) {
+  const Scene sc({0.5, 0.02, 0.3}, {0.5, -0.02, 0.3}, {0, -0.05, 0}, {0, 0.05, 0});
+  CoordinationParams prm;
+  prm.ee_mode = EndEffectorTermMode::hand_capsules;
+  auto E = std::make_shared<const CoordinationEnergy>(prm, sc.left, sc.right);
+  const RowMatrixXd x = ea::denoise::standard_normal(6, 20, 3) * 0.2;
+  const GuidedField plain(sc.composed, E, sc.codec, GammaSchedule());
+  GammaSchedule zero;
+  zero.fixed_weights = {0, 0, 0, 0, 0, 0};
+  const GuidedField same(sc.composed, E, sc.codec, zero);
+  ea::denoise::FieldEval a, b;
+  plain.evaluate(x, 0.7, sc.context(6), true, a);
+  same.evaluate(x, 0.7, sc.context(6), true, b);
+  EXPECT_TRUE((a.v.array() == b.v.array()).all());
+  // A fixed weight on the joint term while that term is inactive changes nothing either
+  // (the per-term path sums the same gradients).
+  GammaSchedule joint_only;
+  joint_only.fixed_weights = {0, 0, 0, 0, 0, 5.0};
+  const GuidedField inactive(sc.composed, E, sc.codec, joint_only);
+  inactive.evaluate(x, 0.7, sc.context(6), true, b);
+  EXPECT_LT((a.v - b.v).cwiseAbs().maxCoeff(), 1e-12);
+}
+
+TEST(EnergyGuidance, FixedHandClearanceWeightPushesTheHandsApart) {
+  // Both arm policies want the TCPs 4 cm apart: the parallel hands overlap (clearance -0.16 m).
+  const Scene sc({0.5, 0.02, 0.3}, {0.5, -0.02, 0.3}, {0, -0.05, 0}, {0, 0.05, 0});
+  CoordinationParams prm;
+  prm.ee_mode = EndEffectorTermMode::hand_capsules;
+  auto E = std::make_shared<const CoordinationEnergy>(prm, sc.left, sc.right);
+  const int B = 24;
+  GammaSchedule weak{0.03, 2.0, 0.0, 1.0, 1.0};
+  GammaSchedule fixed = weak;
+  fixed.fixed_weights[kEndEffector] = 1000.0;
+  const Outcome learned = sample_energy(sc, GuidedField(sc.composed, E, sc.codec, weak), sc.context(B), *E, B);
+  const Outcome steered = sample_energy(sc, GuidedField(sc.composed, E, sc.codec, fixed), sc.context(B), *E, B);
+  EXPECT_GT(learned.terms[kEndEffector], 0.005);  // the hands overlap without the fixed weight
+  EXPECT_LT(steered.terms[kEndEffector], 0.5 * learned.terms[kEndEffector]) << steered.terms[kEndEffector];
+  GammaSchedule bad;
+  bad.fixed_weights[kSync] = -1.0;
+  try {
+    bad.validate();
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("fixed_weights:", 0), 0u) << e.what();
+  }
+}

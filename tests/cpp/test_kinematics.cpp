@@ -8,6 +8,7 @@
 #include <random>
 
 #include "kinematics/chain.hpp"
+#include "urdf/model.hpp"
 
 using ea::kinematics::Chain;
 using ea::kinematics::IkOptions;
@@ -196,8 +197,9 @@ TEST(Kinematics, ParseErrorsNameFileAndProblem) {
       for (const auto& f : fragments) EXPECT_NE(std::string(e.what()).find(f), std::string::npos) << e.what();
     }
   };
-  expect_error([] { Chain::from_urdf("/nonexistent/robot.urdf", "a", "b"); }, {"/nonexistent/robot.urdf", "cannot open"});
-  EXPECT_THROW(Chain::from_urdf("/nonexistent/robot.urdf", "a", "b"), std::runtime_error);
+  expect_error([] { Chain::from_urdf("/nonexistent/robot.urdf", "a", "b"); }, {"/nonexistent/robot.urdf", "file not found"});
+  // One URDF loader (cpp/urdf): a missing file is the same urdf::FileFormatError as in the simulator.
+  EXPECT_THROW(Chain::from_urdf("/nonexistent/robot.urdf", "a", "b"), ea::urdf::FileFormatError);
   expect_error([] { Chain::from_urdf_string("<robot name='x'><link name='a'>", "a", "a", "bad.urdf"); },
                {"bad.urdf", "malformed"});
   EXPECT_THROW(Chain::from_urdf_string("<robot name='x'><link name='a'>", "a", "a", "bad.urdf"), std::invalid_argument);
@@ -233,6 +235,69 @@ TEST(Kinematics, BadUrdfValuesAreInvalidArgumentLikeTheSimulator) {
     </geometry></collision></link></robot>)";
   EXPECT_THROW(Chain::from_urdf_string(bad_box, "a", "a", "b.urdf"), std::invalid_argument);
   EXPECT_THROW(Chain::from_urdf_string("not xml at all", "a", "a", "junk.urdf"), std::invalid_argument);
+}
+
+// Issue 13: one URDF model (cpp/urdf) for the chain and the simulator.
+TEST(Kinematics, ChainFromParsedModelEqualsChainFromFile) {
+  const ea::urdf::RobotModel model = ea::urdf::parse_urdf_file(kPanda);  // meshes loaded, as the scene does
+  const Chain a = Chain::from_urdf(kPanda, "panda_link0", "panda_grasptarget");
+  const Chain b = Chain::from_model(model, "panda_link0", "panda_grasptarget");
+  EXPECT_EQ(a.source(), b.source());
+  EXPECT_EQ(a.link_names(), b.link_names());
+  EXPECT_EQ(a.joint_names(), b.joint_names());
+  EXPECT_EQ(a.joint_types(), b.joint_types());
+  EXPECT_EQ(a.lower_limits(), b.lower_limits());
+  EXPECT_EQ(a.upper_limits(), b.upper_limits());
+  EXPECT_EQ(a.velocity_limits(), b.velocity_limits());
+  ASSERT_EQ(a.capsules().size(), b.capsules().size());
+  for (size_t i = 0; i < a.capsules().size(); ++i) {
+    EXPECT_EQ(a.capsules()[i].a, b.capsules()[i].a);
+    EXPECT_EQ(a.capsules()[i].radius, b.capsules()[i].radius);
+  }
+  std::mt19937_64 rng(5);
+  for (int k = 0; k < 20; ++k) {
+    const Eigen::VectorXd q = a.random_configuration(rng);
+    EXPECT_EQ(a.forward(q).matrix(), b.forward(q).matrix());  // bit-identical
+  }
+}
+
+TEST(Kinematics, BadFilesRaiseTheSimulatorsErrorTypeAndMessage) {
+  const std::vector<std::string> bad = {
+      "<robot name='x'><link name='a'>",  // malformed XML
+      R"(<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="revolute"><parent link="a"/>
+         <child link="b"/><origin xyz="0 nan 0"/><limit lower="0" upper="1" effort="1" velocity="1"/></joint></robot>)",
+      R"(<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="revolute"><parent link="a"/>
+         <child link="b"/><limit lower="0" upper="1" effort="-1" velocity="1"/></joint></robot>)",
+      R"(<robot name="r"><link name="a"><contact><restitution value="2"/></contact></link></robot>)",
+  };
+  for (const std::string& xml : bad) {
+    std::string from_sim, from_chain;
+    try {
+      ea::urdf::parse_urdf_string(xml, ".", "bad.urdf");
+    } catch (const ea::urdf::FileFormatError& e) {
+      from_sim = e.what();
+    }
+    try {
+      Chain::from_urdf_string(xml, "a", "a", "bad.urdf");
+    } catch (const ea::urdf::FileFormatError& e) {
+      from_chain = e.what();
+    }
+    EXPECT_NE(from_sim.find("urdf_path: bad.urdf: "), std::string::npos) << xml;
+    EXPECT_EQ(from_sim, from_chain) << xml;
+  }
+}
+
+TEST(Kinematics, CapsuleGeometryBecomesAChainCapsule) {
+  const std::string xml = R"(<robot name="r"><link name="a"/><link name="b"><collision><origin xyz="0 0 0.5"/>
+    <geometry><capsule radius="0.05" length="0.2"/></geometry></collision></link>
+    <joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>)";
+  const Chain c = Chain::from_urdf_string(xml, "a", "b", "cap.urdf");
+  ASSERT_EQ(c.capsules().size(), 1u);
+  EXPECT_EQ(c.capsules()[0].link_index, 1);
+  EXPECT_NEAR((c.capsules()[0].a - Eigen::Vector3d(0, 0, 0.4)).norm(), 0.0, 1e-15);
+  EXPECT_NEAR((c.capsules()[0].b - Eigen::Vector3d(0, 0, 0.6)).norm(), 0.0, 1e-15);
+  EXPECT_DOUBLE_EQ(c.capsules()[0].radius, 0.05);
 }
 
 TEST(Kinematics, ArgumentValidation) {

@@ -608,3 +608,72 @@ TEST(NN, ConditionCacheFollowsConditionChangesAndNetworks) {
   b.forward_rows(x.data(), t.data(), cond.data(), 2, got.data(), ws);
   EXPECT_LT((got - ref_b).cwiseAbs().maxCoeff(), 1e-5f);
 }
+
+// ---------------------------------------------------------------- issue 16: packed kernels
+// The packed small-batch kernel must give bit-identical results to the reference kernel (the
+// same function without packed weights) for every shape: tails of in (in % 8), rows past the
+// last block of 4 (out % 4), odd batch rows, strided inputs.
+TEST(NetworkKernels, PackedSmallBatchIsBitIdenticalToReference) {
+  std::mt19937 gen(16);
+  std::normal_distribution<float> normal;
+  int shapes = 0;
+  for (int in : {1, 3, 7, 8, 9, 15, 16, 17, 42, 52, 64, 106, 255, 256, 257}) {
+    for (int out : {1, 2, 3, 4, 5, 8, 10, 20, 33, 256}) {
+      ea::RowMatrixXf W(out, in);
+      for (Eigen::Index i = 0; i < W.size(); ++i) W.data()[i] = normal(gen);
+      ea::nn::detail::PackedLinear packed;
+      packed.pack(W);
+      EXPECT_EQ(packed.blocks, out / 4);
+      const Eigen::Index stride = in + 5;
+      for (int B : {1, 2, 3, 6, 16}) {
+        ea::AlignedVector<float> a(static_cast<std::size_t>(B * stride));
+        for (float& v : a) v = normal(gen);
+        ea::AlignedVector<float> ref(static_cast<std::size_t>(B * out)), got(ref.size(), -1.0f);
+        ea::nn::detail::linear_small(W, nullptr, a.data(), stride, B, ref.data());
+        ea::nn::detail::linear_small(W, &packed, a.data(), stride, B, got.data());
+        for (std::size_t k = 0; k < ref.size(); ++k)
+          ASSERT_EQ(ref[k], got[k]) << "in " << in << " out " << out << " B " << B << " entry " << k;
+        ++shapes;
+      }
+    }
+  }
+  EXPECT_EQ(shapes, 15 * 10 * 5);
+}
+
+// The batched kernel must give bit-identical results to Eigen's GEMM (plus the bias pass) that it
+// replaces, for eligible and ineligible shapes (the latter fall back to Eigen).
+TEST(NetworkKernels, BatchedKernelIsBitIdenticalToEigen) {
+  std::mt19937 gen(61);
+  std::normal_distribution<float> normal;
+  int packed_shapes = 0;
+  for (int in : {1, 5, 8, 42, 52, 106, 255, 256, 300}) {
+    for (int out : {10, 16, 20, 32, 48, 64, 112, 128, 256}) {
+      ea::RowMatrixXf W(out, in);
+      for (Eigen::Index i = 0; i < W.size(); ++i) W.data()[i] = normal(gen);
+      Eigen::VectorXf bias(out);
+      for (Eigen::Index i = 0; i < out; ++i) bias[i] = normal(gen);
+      ea::nn::detail::PackedGemm packed;
+      packed.pack(W);
+      packed_shapes += packed.empty() ? 0 : 1;
+      for (int B : {17, 18, 23, 24, 29, 64, 256}) {
+        ea::RowMatrixXf A(B, in);
+        for (Eigen::Index i = 0; i < A.size(); ++i) A.data()[i] = normal(gen);
+        if (B == 18) A.row(3).setZero();  // exact zero chains: the sign of zero must match too
+        for (bool with_bias : {true, false}) {
+          const Eigen::VectorXf b = with_bias ? bias : Eigen::VectorXf();
+          ea::RowMatrixXf ref(B, out);
+          ref.noalias() = A * W.transpose();
+          if (b.size()) ref.rowwise() += b.transpose();
+          ea::RowMatrixXf got = ea::RowMatrixXf::Constant(B, out, -1.0f);
+          ea::nn::detail::linear_batch(W, &packed, b, A.data(), B, got.data());
+          for (Eigen::Index k = 0; k < ref.size(); ++k) {
+            ASSERT_EQ(std::signbit(ref.data()[k]), std::signbit(got.data()[k]))
+                << "in " << in << " out " << out << " B " << B << " entry " << k;
+            ASSERT_EQ(ref.data()[k], got.data()[k]) << "in " << in << " out " << out << " B " << B << " entry " << k;
+          }
+        }
+      }
+    }
+  }
+  EXPECT_EQ(packed_shapes, 9 * 5);  // out 16, 48, 64, 112, 256
+}

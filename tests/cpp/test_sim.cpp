@@ -11,7 +11,7 @@
 #include <string>
 
 #include "sim/scene.hpp"
-#include "sim/urdf.hpp"
+#include "urdf/model.hpp"
 
 using namespace ea::sim;
 

@@ -127,6 +127,23 @@ TEST(SimDualPanda, LinkPosesEqualKinematicsFkForRandomConfigurations) {
   }
 }
 
+// Issue 13: the arms' IK chains come from the scene's parsed model; they equal chains parsed anew.
+TEST(SimDualPanda, ArmChainsFromTheSceneModelEqualPandaChains) {
+  DualPandaScene d;
+  std::mt19937_64 rng(7);
+  for (Arm* arm : {&d.left(), &d.right()}) {
+    const ea::kinematics::Chain fresh = ea::kinematics::panda_chain(d.options().urdf_path, arm->name());
+    const ea::kinematics::Chain& chain = arm->chain();
+    EXPECT_EQ(chain.link_names(), fresh.link_names());
+    EXPECT_EQ(chain.base_pose().matrix(), fresh.base_pose().matrix());
+    for (int trial = 0; trial < 10; ++trial) {
+      const Eigen::VectorXd q = chain.random_configuration(rng);
+      EXPECT_EQ(chain.forward(q).matrix(), fresh.forward(q).matrix());
+      EXPECT_EQ(chain.jacobian(q), fresh.jacobian(q));
+    }
+  }
+}
+
 TEST(SimDualPanda, JointControlReachesTargets) {
   DualPandaScene d;
   Eigen::Matrix<double, 7, 1> q_left, q_right;

@@ -151,3 +151,29 @@ def test_setters_do_not_deadlock_with_a_python_arm_waiting_for_the_gil():
     assert c.parallel and c.helper_evaluations == 1 and c.weights == (1.0, 2.0)
     worker.join(10)
     assert not worker.is_alive()
+
+
+def test_staged_prior_splits_the_prior_network_and_stays_bit_identical(rng):
+    """A FlowPolicy prior is evaluated in two stages (issue 16): its first ops on the calling thread
+    with the left arm, the rest on the helper after the right arm. The split balances the weights
+    the two threads read, and results equal the sequential evaluation exactly."""
+    def mlp(dim, cond_dim, seed, hidden):
+        spec = nn.make_denoiser_spec(dim, cond_dim=cond_dim, hidden=hidden, depth=4, time_embed_dim=8)
+        return nn.Network(spec, nn.init_weights(spec, seed=seed))
+
+    left, right = D.FlowPolicy(mlp(10, 6, 1, 64)), D.FlowPolicy(mlp(10, 5, 2, 64))
+    prior = D.FlowPolicy(mlp(20, 0, 3, 64))
+    par = ComposedField(left, right, prior, parallel=True)
+    seq = ComposedField(left, right, prior, parallel=False)
+    ops = len([L for L in prior.network.spec if L["type"] != "input"])
+    # Equal arms: the prior's weights are split in about half (after its second linear layer).
+    assert 0 < par.split_op < ops and par.split_op == seq.split_op
+    assert ComposedField(left, right).split_op == -1  # default prior: nothing to split
+    assert ComposedField(left, right, D.GaussianField(np.zeros(20), np.eye(20))).split_op == -1
+    for batch in (1, 3, 8, 17, 40):
+        x0, cond = rng.standard_normal((batch, 20)), rng.standard_normal((batch, 11))
+        a = D.sample_flow(seq, 5, x0=x0, cond=cond).samples
+        b = D.sample_flow(par, 5, x0=x0, cond=cond).samples
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(a, D.sample_flow(ComposedField(left, right, prior, parallel=True), 5,
+                                                       x0=x0, cond=cond).samples)

@@ -214,3 +214,36 @@ def test_energy_aware_samplers_are_exposed_in_denoise():
     assert dn.sample_adaptive is energy.sample_adaptive
     assert dn.sample_early_stop is energy.sample_early_stop
     assert dn.calibrate_thresholds is energy.calibrate_thresholds
+
+
+def test_hand_capsule_mode_sees_hand_clearance_not_tcp_distance(chains):
+    E = energy.CoordinationEnergy(energy.CoordinationParams(ee_mode="hand_capsules", d_hand=0.03),
+                                  left_chain=chains[0], right_chain=chains[1])
+    h = np.tile(bimanual([0.5, 0.15, 0.3], [0.5, -0.15, 0.3]), 3)
+    rows = np.stack([bimanual([0.5, d / 2, 0.3], [0.5, -d / 2, 0.3]) for d in (0.19, 0.22, 0.25)])
+    r = E.evaluate(rows, h, np.zeros(14), gradient="per_term")
+    # Parallel downward hands side by side: clearance = TCP distance - 0.2 m.
+    np.testing.assert_allclose(r.hand_clearance, [-0.01, 0.02, 0.05], atol=1e-12)
+    np.testing.assert_allclose(r.term("ee"), [0.04 ** 2, 0.01 ** 2, 0.0], atol=1e-15)
+    # Descending E_ee moves the hands apart along y (left hand at +y).
+    assert r.term_grads[0, 4, 1] < 0 < r.term_grads[0, 4, 9]
+    np.testing.assert_allclose(energy.hand_clearance(rows), r.hand_clearance, atol=1e-15)
+    with pytest.raises(ValueError, match=r"^action: quaternion of row 0"):
+        energy.hand_clearance(np.zeros(16))
+    with pytest.raises(ValueError, match=r"^params:"):
+        energy.hand_clearance(rows, params={"d_hand": 0.1})
+    paper = energy.CoordinationEnergy(left_chain=chains[0], right_chain=chains[1]).evaluate(rows, h, np.zeros(14))
+    assert paper.hand_clearance is None and np.all(paper.term("ee") == 0.0)   # d_ee 0.15 < every TCP distance
+    with pytest.raises(ValueError, match=r"^ee_mode:"):
+        energy.CoordinationParams(ee_mode="tcp")
+    with pytest.raises(ValueError, match=r"^d_hand:"):
+        energy.CoordinationParams(d_hand=-0.1)
+
+
+def test_gamma_schedule_fixed_weights_are_validated_and_kept():
+    g = energy.GammaSchedule(gamma_max=0.03, fixed_weights=(0, 0, 0, 0, 1000.0, 0))
+    assert tuple(g._to_core().fixed_weights) == (0, 0, 0, 0, 1000.0, 0)
+    assert tuple(energy.GammaSchedule()._to_core().fixed_weights) == (0.0,) * 6
+    for bad in ((1, 2), (0, 0, 0, 0, -1.0, 0), (0, 0, 0, 0, np.nan, 0), "abcdef"):
+        with pytest.raises(ValueError, match=r"^fixed_weights: expected 6 finite values >= 0"):
+            energy.GammaSchedule(fixed_weights=bad)

@@ -31,6 +31,8 @@ def test_contact_rows_find_hand_contact_and_replay_its_path():
     # the replayed path never gets closer than the hands' width; the first contact is inside it.
     assert 0.17 < close[0]["path_min_tcp_distance"] < 0.26 and close[0]["first_contact_time"] >= 0
     assert all(r["contacts"] == 0 for r in apart) and "path_min_tcp_distance" not in apart[0]
+    # The commanded hand-capsule clearance (what E_ee in hand_capsules mode sees) says which is which.
+    assert close[0]["hand_clearance_commanded"] < 0 < 0.1 < apart[0]["hand_clearance_commanded"]
     s = contacts.summary(close + apart)
     assert s["episodes"] == 1 and s["episodes_with_contact"] == 1 and s["contacts_by_decision"][0] >= 1
     # Replaying restored the state: the same rollout again gives the same rows.

@@ -184,6 +184,33 @@ def test_model_set_coordination_overrides(tmp_path):
         models_module.ModelSet.load(tmp_path, coordination={"d_ee": float("nan")})
 
 
+def test_sandbox_coordination_and_hand_clearance_guidance_defaults(tmp_path):
+    """Training and evaluation energies use the hand-capsule E_ee; the evaluated guided methods give it
+    a fixed guidance weight (MethodOptions.ee_weight), 0 restoring the paper's learned-only guidance."""
+    import pytest as _pytest
+    from energyaction.eval import models as models_module
+    from energyaction.eval.methods import EE_WEIGHT, MethodOptions
+
+    ms = models_module.ModelSet(tmp_path, None, None, None, None, None, {})
+    assert ms.coordination().params.ee_mode == "hand_capsules"
+    assert models_module.coordination_params(ee_mode="tcp_distance").ee_mode == "tcp_distance"
+    assert EE_WEIGHT > 0 and MethodOptions().ee_weight == EE_WEIGHT
+    fixed = models_module.gamma_schedule(0.03, EE_WEIGHT)._to_core().fixed_weights
+    assert list(fixed) == [0, 0, 0, 0, EE_WEIGHT, 0]
+    assert list(models_module.gamma_schedule(0.03, 0.0)._to_core().fixed_weights) == [0.0] * 6
+    from energyaction.train.coordination import TEMPORAL_TERMS
+    calls = []
+    ms._get = lambda key, build: calls.append(key)          # record the cache keys, build nothing
+    ms.guided(TEMPORAL_TERMS, True, 0.03, EE_WEIGHT)
+    ms.guided(gamma_max=0.03, ee_weight=EE_WEIGHT)
+    assert calls[0][-1] is None and calls[1][-1] == EE_WEIGHT   # no ee term, no ee weight
+    cfg = ExperimentConfig(bimanual_tasks=["coordinated_push_box"], ee_weight=0.0)
+    assert cfg.method_options().ee_weight == 0.0
+    assert ExperimentConfig(bimanual_tasks=["coordinated_push_box"]).method_options().ee_weight == EE_WEIGHT
+    with _pytest.raises(ValueError, match="^ee_weight"):
+        MethodOptions(ee_weight=-1.0)
+
+
 @pytest.mark.slow
 def test_no_pretraining_trains_the_arms_from_scratch(tmp_path):
     """unimanual_tasks=[] (paper Fig. 4 at 0 tasks): stage 1 is a fresh initialisation, stage 2
@@ -236,6 +263,9 @@ def test_accuracy_and_sweep_tools(study, tmp_path):
     assert first == again
     with pytest.raises(ValueError, match="option"):
         sweep.sweep(str(models_dir), "full", "nonsense", [1.0], ["synthetic_bimanual_pick"], 1, 1)
+    hand = sweep.sweep(str(models_dir), "full", "ee_weight", [0.0, 1000.0], ["synthetic_bimanual_pick"], 1, 7_000_001,
+                       fixed={"ee_mode": "hand_capsules", "d_hand": 0.03})
+    assert [r["value"] for r in hand] == [0.0, 1000.0]
     out = tmp_path / "acc.json"
     assert accuracy.main(["--models", str(models_dir), "--demos", demo, "--skip", "5", "--methods", "joint",
                           "--out", str(out)]) == 0

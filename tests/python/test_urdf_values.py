@@ -85,3 +85,26 @@ def test_dual_panda_scene_rejects_nan_mass_without_crashing(tmp_path, value):
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "VALUEERROR" in r.stdout and "panda_bad.urdf" in r.stdout and "mass" in r.stdout, r.stdout
+
+
+def test_bad_urdf_is_file_format_error_with_one_message_in_sim_and_kinematics(tmp_path):
+    """Issue 13: one URDF loader (C++ cpp/urdf) behind both layers: the same error type
+    (errors.FileFormatError, a ValueError) and the same message for the same bad file."""
+    from energyaction.errors import FileFormatError
+    path = tmp_path / "bad.urdf"
+    path.write_text(_doc(geometry="<capsule radius='0.1' length='-1'/>"))
+    with pytest.raises(FileFormatError) as from_sim:
+        sim.Scene().load_urdf(str(path))
+    with pytest.raises(FileFormatError) as from_chain:
+        kinematics.Chain.from_urdf(str(path), "base", "arm")
+    assert str(from_sim.value) == str(from_chain.value)
+    assert "bad.urdf" in str(from_sim.value) and "length" in str(from_sim.value)
+
+
+def test_joint_types_share_one_enum():
+    s = sim.Scene()
+    b = s.load_urdf(PANDA, fixed_base=True)
+    assert s.joint_info(b, 7).type == "prismatic"
+    assert kinematics.panda("left", tip="panda_leftfinger").joint_types[-1] == "prismatic"
+    from energyaction import _core
+    assert _core.sim.JointType is _core.kinematics.JointType

@@ -189,6 +189,8 @@ def test_session_decision_views_for_every_sampler(session):
     assert fig.axes
     with pytest.raises(ValueError, match="sampler"):
         DecisionSettings(sampler="rk4").validated()
+    with pytest.raises(ValueError, match="^ee_weight"):
+        DecisionSettings(ee_weight=-1.0).validated()
     with pytest.raises(ValueError, match="method"):
         session.decide(DecisionSettings(method="joint"))
 

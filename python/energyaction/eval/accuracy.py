@@ -95,19 +95,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p.add_argument("--out", default=None, help="write rows as JSON here (and a .md beside it)")
     a = p.parse_args(argv)
     from .models import ModelSet
-    try:
+    from .report import run_table_tool
+
+    def compute():
         models = ModelSet.load(a.models)
         samples = held_out_samples([d for d in a.demos.split(",") if d], a.skip)
-        rows = sampler_accuracy(models, samples, [m for m in a.methods.split(",") if m], gamma_max=a.gamma_max)
-    except (ValueError, OSError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    md = markdown(rows)
-    print(md)
-    if a.out:
-        from .report import write_rows
-        write_rows(a.out, rows, md)
-    return 0
+        return sampler_accuracy(models, samples, [m for m in a.methods.split(",") if m], gamma_max=a.gamma_max)
+
+    return run_table_tool(compute, markdown, a.out)
 
 
 if __name__ == "__main__":

@@ -41,6 +41,8 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--gamma-max", type=float, default=0.03, help="peak coordination guidance (default 0.03)")
     p.add_argument("--k-max", type=int, default=FLOW_STEPS["composed"],
                    help=f"step cap of Algorithms 1-2 (default {FLOW_STEPS['composed']})")
+    p.add_argument("--ee-weight", type=float, default=None,
+                   help="fixed guidance weight of the hand-clearance term E_ee (default: eval.methods.EE_WEIGHT)")
     p.add_argument("--d-ee", type=float, default=None,
                    help="end-effector safety distance of E_ee, m (default: energy module's, 0.15)")
     p.add_argument("--d-joint", type=float, default=None,
@@ -59,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     coordination = {k: v for k, v in (("d_ee", args.d_ee), ("d_joint", args.d_joint)) if v is not None}
     summary = evaluate(args.models, list(dict.fromkeys(args.methods)), args.tasks, args.episodes, kind=args.kind,
                        eval_seed=args.eval_seed, steps=args.steps, gamma_max=args.gamma_max, k_max=args.k_max,
-                       learned_weights=not args.uniform_weights, coordination=coordination,
+                       learned_weights=not args.uniform_weights, coordination=coordination, ee_weight=args.ee_weight,
                        max_keyposes=args.max_keyposes, demos=args.demos, seed=args.seed, out=out,
                        progress=not args.no_progress)
     print(summary["markdown"])

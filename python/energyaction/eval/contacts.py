@@ -10,7 +10,8 @@ TCP lines, the TCP-TCP distance before and at the commanded keypose, and, for a 
 on a Bullet task, the minimum TCP-TCP distance along the executed path and the time of the first
 contact (the segment is re-executed from a snapshot with its trajectory recorded; execution is
 deterministic, so this replays the same motion). The summary says at which decision index contacts
-happen and how far apart the TCPs were commanded to be there.
+happen, how far apart the TCPs were commanded to be there, and the commanded hand-capsule
+clearance (:func:`energyaction.energy.hand_clearance`, what the hand-clearance term E_ee sees).
 """
 from __future__ import annotations
 
@@ -28,6 +29,11 @@ REPLAY_RECORD_EVERY = 5
 
 def _tcp_distance(keypose: np.ndarray) -> float:
     return float(np.linalg.norm(keypose[:3] - keypose[8:11]))
+
+
+def _hand_clearance(keypose: np.ndarray) -> float:
+    from ..energy import hand_clearance
+    return float(hand_clearance(keypose)[0])
 
 
 def _replay_path(task, snapshot, action: np.ndarray, cartesian: bool) -> Dict[str, float]:
@@ -69,7 +75,8 @@ def contact_rows(make_env: Callable[[], object], actor: Actor, seeds: Sequence[i
                 row = {"seed": int(seed), "decision": t, "contacts": int(info.get("arm_contacts", 0)),
                        "contact_steps": int(report.get("arm_contact_steps", 0)), "cartesian": cartesian,
                        "reached": bool(report.get("reached", True)), "tcp_distance_before": _tcp_distance(current),
-                       "tcp_distance_commanded": _tcp_distance(action), "success": bool(info.get("success", False))}
+                       "tcp_distance_commanded": _tcp_distance(action),
+                       "hand_clearance_commanded": _hand_clearance(action), "success": bool(info.get("success", False))}
                 if row["contacts"] > 0 and has_world:
                     row.update(_replay_path(task, snapshot, action, cartesian))
                 rows.append(row)
@@ -94,6 +101,8 @@ def summary(rows: Sequence[Dict]) -> Dict:
     with_c = [r["tcp_distance_commanded"] for r in rows if r["contacts"] > 0]
     without = [r["tcp_distance_commanded"] for r in rows if r["contacts"] == 0]
     path = [r["path_min_tcp_distance"] for r in rows if "path_min_tcp_distance" in r]
+    clear_c = [r["hand_clearance_commanded"] for r in rows if r["contacts"] > 0]
+    clear_n = [r["hand_clearance_commanded"] for r in rows if r["contacts"] == 0]
 
     def med(v):
         return float(np.median(v)) if v else float("nan")
@@ -103,19 +112,25 @@ def summary(rows: Sequence[Dict]) -> Dict:
             "median_commanded_tcp_distance_contact": med(with_c),
             "median_commanded_tcp_distance_no_contact": med(without),
             "median_path_min_tcp_distance_contact": med(path),
+            "median_commanded_hand_clearance_contact": med(clear_c),
+            "median_commanded_hand_clearance_no_contact": med(clear_n),
+            "min_commanded_hand_clearance": float(min(clear_c + clear_n)) if rows else float("nan"),
             "successes": len({r["seed"] for r in rows if r["success"]})}
 
 
 def markdown(results: Sequence[Dict]) -> str:
     lines = ["| method | task | episodes with contact | successes | contacts by decision index | "
-             "commanded TCP distance, contact / none (m) | path min TCP distance at contact (m) |",
-             "|---|---|---|---|---|---|---|"]
+             "commanded TCP distance, contact / none (m) | path min TCP distance at contact (m) | "
+             "commanded hand clearance, contact / none / min (m) |",
+             "|---|---|---|---|---|---|---|---|"]
     for res in results:
         s = res["summary"]
         by = ", ".join(f"{k}: {v}" for k, v in s["contacts_by_decision"].items()) or "-"
         lines.append(f"| {res['method']} | {res['task']} | {s['episodes_with_contact']}/{s['episodes']} | "
                      f"{s['successes']}/{s['episodes']} | {by} | {s['median_commanded_tcp_distance_contact']:.3f} / "
-                     f"{s['median_commanded_tcp_distance_no_contact']:.3f} | {s['median_path_min_tcp_distance_contact']:.3f} |")
+                     f"{s['median_commanded_tcp_distance_no_contact']:.3f} | {s['median_path_min_tcp_distance_contact']:.3f} | "
+                     f"{s['median_commanded_hand_clearance_contact']:.3f} / "
+                     f"{s['median_commanded_hand_clearance_no_contact']:.3f} / {s['min_commanded_hand_clearance']:.3f} |")
     return "\n".join(lines)
 
 
@@ -146,18 +161,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p.add_argument("--eval-seed", type=int, default=7_000_001)
     p.add_argument("--out", default=None, help="write the results as JSON here (and a .md beside it)")
     a = p.parse_args(argv)
-    try:
-        results = diagnose(a.models, [t for t in a.tasks.split(",") if t], [m for m in a.methods.split(",") if m],
-                           a.episodes, a.eval_seed)
-    except (ValueError, OSError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    md = markdown(results)
-    print(md)
-    if a.out:
-        from .report import write_rows
-        write_rows(a.out, results, md)
-    return 0
+    from .report import run_table_tool
+    return run_table_tool(lambda: diagnose(a.models, [t for t in a.tasks.split(",") if t],
+                                           [m for m in a.methods.split(",") if m], a.episodes, a.eval_seed),
+                          markdown, a.out)
 
 
 if __name__ == "__main__":

@@ -46,6 +46,10 @@ _SWAP = re.compile(r"^full\[(flow|ddpm|ddim)\+(flow|ddpm|ddim)\]$")
 #: Flow-Euler steps of the fixed-step methods when the arms are flow policies (see the module doc).
 FLOW_STEPS = {"joint": 20, "independent": 20, "composed": 50}
 
+#: Fixed guidance weight of the ``ee`` (hand-clearance) term, beside its learned one
+#: (GammaSchedule.fixed_weights); 0 is the paper's guidance.
+EE_WEIGHT = 1000.0
+
 
 @dataclass(frozen=True)
 class MethodOptions:
@@ -63,6 +67,7 @@ class MethodOptions:
     gamma_max: Optional[float] = 0.03
     k_max: int = FLOW_STEPS["composed"]
     learned_weights: bool = True
+    ee_weight: float = EE_WEIGHT
 
     def __post_init__(self):
         if self.steps is not None and int(self.steps) < 1:
@@ -71,6 +76,8 @@ class MethodOptions:
             raise ValueError(f"gamma_max: expected >= 0 or None, got {self.gamma_max}")
         if int(self.k_max) < 1:
             raise ValueError(f"k_max: expected >= 1, got {self.k_max}")
+        if not (np.isfinite(float(self.ee_weight)) and float(self.ee_weight) >= 0):
+            raise ValueError(f"ee_weight: expected a finite value >= 0, got {self.ee_weight}")
 
 
 def _binarize_grippers(action: np.ndarray) -> np.ndarray:
@@ -124,7 +131,7 @@ class EnergyAwareActor:
         self.tau_low, self.tau_high = self.models.thresholds()
         o = self.options
         self.k_max = int(o.k_max)
-        self.field = self.models.guided(learned=o.learned_weights, gamma_max=o.gamma_max)
+        self.field = self.models.guided(learned=o.learned_weights, gamma_max=o.gamma_max, ee_weight=o.ee_weight)
         self.energy = self.models.total_energy(learned=o.learned_weights)
 
     def act(self, obs: Mapping[str, np.ndarray], seed: int) -> Decision:
@@ -207,7 +214,8 @@ def build_actor(method: str, models: ModelSet, options: MethodOptions = MethodOp
                           schedule)
     terms = {"ecompose_temporal": TEMPORAL_TERMS, "ecompose_spatial": SPATIAL_TERMS}.get(method, ALL_TERMS)
     if method in ("ecompose_temporal", "ecompose_spatial", "full") or _SWAP.match(method):
-        return FieldActor(models.guided(terms, options.learned_weights, options.gamma_max), models.guided_cond,
+        return FieldActor(models.guided(terms, options.learned_weights, options.gamma_max, options.ee_weight),
+                          models.guided_cond,
                           sampler, steps, schedule)
     if method == "full_alg1":
         return EnergyAwareActor(models, 1, options)

@@ -68,16 +68,35 @@ def _energy():
     return energy
 
 
+#: Coordination settings of every energy built in training (weight calibration) and evaluation,
+#: on top of the energy module's defaults (d_ee 0.15 m, d_joint 0.12 rad, joint-space mode, lam 1,
+#: temperature 1). E_ee on the hands' capsules instead of the TCP distance: the arm-arm contacts of
+#: the composed policy are hand against hand, parallel Panda hands touch at a TCP distance of about
+#: 0.2 m while hands facing each other keep clear far closer (lift_ball's expert: 0.167 m), so no
+#: single d_ee separates them (docs/results/README.md, "Why the composed policy collides").
+SANDBOX_COORDINATION: Dict[str, object] = {"ee_mode": "hand_capsules"}
+
+
 def coordination_params(**overrides):
-    """Coordination parameters used everywhere in training and evaluation (the energy module's
-    defaults: d_ee 0.15 m, d_joint 0.12 rad, joint-space mode, lam 1, temperature 1)."""
-    return _energy().CoordinationParams(**overrides)
+    """Coordination parameters used everywhere in training and evaluation:
+    :data:`SANDBOX_COORDINATION` over the energy module's defaults, then ``overrides``."""
+    return _energy().CoordinationParams(**{**SANDBOX_COORDINATION, **overrides})
 
 
-def gamma_schedule(gamma_max: Optional[float] = None):
+def _ee_term() -> int:
+    return _energy().TERM_NAMES.index("ee")
+
+
+def gamma_schedule(gamma_max: Optional[float] = None, ee_weight: Optional[float] = None):
     """Guidance schedule gamma(s): the energy module's shape (quadratic in s, clipped to norm 1)
-    with peak ``gamma_max`` (None: the module's default 1.0)."""
-    return _energy().GammaSchedule() if gamma_max is None else _energy().GammaSchedule(gamma_max=float(gamma_max))
+    with peak ``gamma_max`` (None: the module's default 1.0) and the fixed guidance weight
+    ``ee_weight`` of the ``ee`` (hand-clearance) term (None or 0: the paper's guidance)."""
+    kw = {} if gamma_max is None else {"gamma_max": float(gamma_max)}
+    if ee_weight:
+        fixed = [0.0] * 6
+        fixed[_ee_term()] = float(ee_weight)
+        kw["fixed_weights"] = tuple(fixed)
+    return _energy().GammaSchedule(**kw)
 
 
 def coordination_energy(weight_network=None, **params):
@@ -211,9 +230,14 @@ class ModelSet:
                          lambda: coordination_energy(self.weight_network(terms, learned),
                                                      **self.coordination_overrides))
 
-    def guided(self, terms: Sequence[int] = ALL_TERMS, learned: bool = True, gamma_max: Optional[float] = None):
-        return self._get(("guided", tuple(terms), learned, gamma_max), lambda: _energy().GuidedField(
-            self.composed(True), self.coordination(terms, learned), gamma=gamma_schedule(gamma_max)))
+    def guided(self, terms: Sequence[int] = ALL_TERMS, learned: bool = True, gamma_max: Optional[float] = None,
+               ee_weight: Optional[float] = None):
+        """Guided field over the coordination ``terms``; ``ee_weight`` (fixed guidance weight of the ee
+        term) applies only when ``ee`` is one of ``terms`` (the temporal-only ablation has none)."""
+        if _ee_term() not in tuple(terms):
+            ee_weight = None
+        return self._get(("guided", tuple(terms), learned, gamma_max, ee_weight), lambda: _energy().GuidedField(
+            self.composed(True), self.coordination(terms, learned), gamma=gamma_schedule(gamma_max, ee_weight)))
 
     def compositional(self):
         return self._get("comp", lambda: _energy().CompositionalEnergy(self.field("left"), self.field("right")))

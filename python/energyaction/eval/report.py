@@ -16,9 +16,10 @@ import csv
 import io
 import json
 import math
+import sys
 from collections import defaultdict
 from pathlib import Path
-from typing import Dict, Iterable, List, Mapping, Optional, Sequence
+from typing import Callable, Dict, Iterable, List, Mapping, Optional, Sequence
 
 import numpy as np
 
@@ -44,6 +45,23 @@ def write_rows(out, rows: Sequence[Mapping], markdown_text: str) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(out, json.dumps(list(rows), indent=2))
     atomic_write(out.with_suffix(".md"), markdown_text + "\n")
+
+
+def run_table_tool(compute: Callable[[], Sequence[Mapping]], render: Callable[[Sequence[Mapping]], str],
+                   out=None) -> int:
+    """Shared tail of the measurement CLIs (eval.accuracy / sweep / contacts): ``compute()`` the rows
+    (a ValueError or OSError becomes one ``error:`` line on stderr and exit code 2), print
+    ``render(rows)``, write both to ``out`` when given (:func:`write_rows`); returns the exit code."""
+    try:
+        rows = compute()
+    except (ValueError, OSError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    text = render(rows)
+    print(text)
+    if out:
+        write_rows(out, rows, text)
+    return 0
 
 
 def method_label(name: str) -> str:

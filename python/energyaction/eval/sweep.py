@@ -7,7 +7,8 @@ Tuning seeds must differ from the evaluation seeds of the reported tables (``--e
 defaults to 7000001; the study's default is 1000003), so that defaults are never tuned on the
 episodes they are ranked on. Prints success and arm-arm collision counts per value and task.
 Options: any :class:`energyaction.eval.methods.MethodOptions` field (``gamma_max``, ``steps``,
-``k_max``), or ``d_ee`` / ``d_joint`` / ``joint_mode`` (coordination parameters).
+``k_max``, ``ee_weight``), or ``d_ee`` / ``d_joint`` / ``joint_mode`` / ``ee_mode`` / ``d_hand``
+(coordination parameters).
 """
 from __future__ import annotations
 
@@ -17,11 +18,11 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import fields
 from typing import Dict, List, Optional, Sequence
 
-_COORD = ("d_ee", "d_joint", "joint_mode")
+_COORD = ("d_ee", "d_joint", "joint_mode", "ee_mode", "d_hand")
 
 
 def _parse(option: str, text: str):
-    if option == "joint_mode":
+    if option in ("joint_mode", "ee_mode"):
         return text
     if option in ("steps", "k_max"):
         return int(text)
@@ -94,7 +95,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p.add_argument("--fixed", default="", help="other options held fixed, e.g. gamma_max=0.1,joint_mode=link_distance")
     p.add_argument("--out", default=None, help="write rows as JSON here (and a .md beside it)")
     a = p.parse_args(argv)
-    try:
+
+    def compute():
         values = [_parse(a.option, v) for v in a.values.split(",") if v]
         fixed = {}
         for item in [x for x in a.fixed.split(",") if x]:
@@ -102,17 +104,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             if not sep:
                 raise ValueError(f"fixed: expected key=value, got {item!r}")
             fixed[k] = _parse(k, v)
-        rows = sweep(a.models, a.method, a.option, values, [t for t in a.tasks.split(",") if t], a.episodes,
+        return sweep(a.models, a.method, a.option, values, [t for t in a.tasks.split(",") if t], a.episodes,
                      a.eval_seed, a.workers, fixed)
-    except (ValueError, OSError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    md = markdown(rows, a.method)
-    print(md)
-    if a.out:
-        from .report import write_rows
-        write_rows(a.out, rows, md)
-    return 0
+
+    from .report import run_table_tool
+    return run_table_tool(compute, lambda rows: markdown(rows, a.method), a.out)
 
 
 if __name__ == "__main__":

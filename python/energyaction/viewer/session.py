@@ -38,7 +38,8 @@ _RUNNER = {"euler": "flow", "midpoint": "midpoint", "ddim": "ddim", "ddpm": "ddp
 @dataclass(frozen=True)
 class DecisionSettings:
     """Knobs of one decision. ``steps``/``sampler`` None: the method's evaluation default
-    (eval.methods). ``gamma``: peak guidance strength (``full`` only). ``axes``: landscape
+    (eval.methods). ``gamma``: peak guidance strength (``full`` only); ``ee_weight``: fixed guidance
+    weight of the hand-clearance term (None: eval.methods.EE_WEIGHT, as evaluated). ``axes``: landscape
     coordinates (``energyaction.energy.ACTION_AXES``), ``half_width`` (m) around the sample,
     ``resolution`` points per axis. ``candidates``: samples drawn (row 0 is executed)."""
 
@@ -46,6 +47,7 @@ class DecisionSettings:
     w_left: float = 1.0
     w_right: float = 1.0
     gamma: float = 0.03
+    ee_weight: Optional[float] = None
     steps: Optional[int] = None
     sampler: Optional[str] = None
     left_kind: str = "flow"
@@ -69,6 +71,9 @@ class DecisionSettings:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
                 raise ValueError(f"{name}: expected a finite number >= 0, got {v!r}")
+        if self.ee_weight is not None and not (isinstance(self.ee_weight, (int, float)) and np.isfinite(self.ee_weight)
+                                               and self.ee_weight >= 0):
+            raise ValueError(f"ee_weight: expected a finite number >= 0 or None, got {self.ee_weight!r}")
         if self.steps is not None and (not isinstance(self.steps, (int, np.integer)) or not 1 <= self.steps <= 1000):
             raise ValueError(f"steps: expected an integer in [1, 1000] or None, got {self.steps!r}")
         if not isinstance(self.candidates, (int, np.integer)) or not 1 <= self.candidates <= 256:
@@ -286,7 +291,7 @@ class EpisodeSession:
         from .. import denoise, energy
         from ..action import BimanualCodec
         from ..compose import ComposedField
-        from ..eval.methods import FLOW_STEPS, _binarize_grippers, _obs_batch
+        from ..eval.methods import EE_WEIGHT, FLOW_STEPS, _binarize_grippers, _obs_batch
         from ..eval.models import COMPOSE_PARALLEL, gamma_schedule
         from ..policies.sampling import sampler_for
         s = (settings or DecisionSettings()).validated()
@@ -308,7 +313,8 @@ class EpisodeSession:
                                      ms.field("prior") if s.method != "independent" and ms.prior is not None else None,
                                      w_left=float(s.w_left), w_right=float(s.w_right), parallel=COMPOSE_PARALLEL)
             if s.method == "full":
-                fld = energy.GuidedField(composed, ms.coordination(), gamma=gamma_schedule(float(s.gamma)))
+                ee_weight = EE_WEIGHT if s.ee_weight is None else float(s.ee_weight)
+                fld = energy.GuidedField(composed, ms.coordination(), gamma=gamma_schedule(float(s.gamma), ee_weight))
                 cond = ms.guided_cond(o, hist)
             else:
                 fld, cond = composed, ms.composed_cond(o, hist)

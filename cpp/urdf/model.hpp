@@ -1,22 +1,36 @@
 #pragma once
-/// URDF documents (urdfdom) turned into a tree of links ready for Bullet, plus OBJ/STL mesh loading.
-/// Units: metres, kilograms, radians. Poses are Eigen::Isometry3d.
+/// The project's one URDF model: a URDF document parsed once (urdfdom, plus the raw-XML checks and
+/// extensions urdfdom drops) into a tree of links. Both the Bullet scene (sim::Scene builds its
+/// multibodies from it) and the kinematic chains (kinematics::Chain extracts a base -> tip path from
+/// it) read this model, so they accept the same files and report the same errors.
+/// Also OBJ/STL mesh loading. Units: metres, kilograms, radians. Poses are Eigen::Isometry3d.
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "render/geometry.hpp"
 
-namespace ea::sim {
+namespace ea::urdf {
 
 using ShapeType = render::ShapeType;
 using TriangleMesh = render::TriangleMesh;
 
+/// A URDF document or mesh file that cannot be used: missing, unreadable, malformed, or with values
+/// out of range. what() = "<argument>: <file>: <problem>", argument being "urdf_path" or
+/// "mesh_path". A std::invalid_argument, so callers that catch argument errors catch it too; Python
+/// sees energyaction.errors.FileFormatError (a ValueError).
+class FileFormatError : public std::invalid_argument {
+ public:
+  using std::invalid_argument::invalid_argument;
+};
+
 /// Loads a triangle mesh (OBJ: v/f records, polygons fan-triangulated, negative indices; STL: binary
-/// or ASCII), each vertex multiplied by `scale`. Throws std::invalid_argument("mesh_path: <file>: ...")
-/// when the file is missing, unreadable, malformed or has no triangles.
+/// or ASCII), each vertex multiplied by `scale`. Throws FileFormatError("mesh_path: <file>: ...")
+/// when the file is missing, unreadable, malformed or has no triangles, std::invalid_argument
+/// ("scale: ...") for a zero or non-finite scale.
 std::shared_ptr<const TriangleMesh> load_mesh(const std::string& mesh_path,
                                               const Eigen::Vector3d& scale = Eigen::Vector3d::Ones());
 
@@ -27,7 +41,7 @@ struct Geometry {
   /// Mesh: per-axis scale already applied to `mesh`.
   Eigen::Vector3d size = Eigen::Vector3d::Zero();
   std::string mesh_path;                     ///< Mesh only: resolved absolute file name
-  std::shared_ptr<const TriangleMesh> mesh;  ///< Mesh only: scaled vertices (m) in the element frame
+  std::shared_ptr<const TriangleMesh> mesh;  ///< Mesh only: scaled vertices (m) in the element frame; null if not loaded
 };
 
 /// Contact material of a link (Bullet per-collider parameters). Bullet combines two bodies as:
@@ -58,7 +72,8 @@ struct VisualElement {
   Eigen::Vector4f rgba = Eigen::Vector4f(0.7f, 0.7f, 0.7f, 1.0f);
 };
 
-/// Joint connecting a link to its parent.
+/// Joint connecting a link to its parent: the URDF joint types the project supports ("floating"
+/// and "planar" are rejected by the parser).
 enum class JointType { Fixed, Revolute, Continuous, Prismatic };
 
 /// One URDF link with the joint to its parent. links[0] of a RobotModel is the root (no joint).
@@ -97,23 +112,34 @@ struct RobotModel {
   int find_joint(const std::string& joint_name) const;
 };
 
+/// What parse_urdf_file / parse_urdf_string do besides building the link tree.
+struct ParseOptions {
+  /// Load (and check) every mesh file of <collision>/<visual> elements. false: mesh file names are
+  /// resolved but not opened (Geometry::mesh stays null), for users that need no mesh data
+  /// (kinematic chains).
+  bool load_meshes = true;
+};
+
 /// Checks every number of a URDF document that urdfdom would silently drop or zero when it does not
 /// parse ("nan", "inf", "1e400"): link <inertial> (mass finite >= 0, 0 = massless; inertia finite,
 /// moments >= 0), <collision>/<visual> geometry (box size, sphere radius, cylinder/capsule radius and
 /// cylinder length finite and > 0, capsule length >= 0; mesh scale finite non-zero), origins, joint axes, limits and dynamics.
-/// Throws std::invalid_argument("urdf_path: <source_name>: link '<name>': <element> <attribute>=...: expected ...").
+/// Throws FileFormatError("urdf_path: <source_name>: link '<name>': <element> <attribute>=...: expected ...").
+/// parse_urdf_string runs these checks itself.
 void validate_urdf_values(const std::string& xml, const std::string& source_name);
 
 /// Parses `urdf_path`. Relative and package:// mesh file names are resolved against the URDF's
 /// directory (package://pkg/x is looked up as <dir>/x, then <dir>/../x, ...). Throws
-/// std::invalid_argument("urdf_path: <file>: <problem>") for a missing file, malformed XML/URDF
+/// FileFormatError("urdf_path: <file>: <problem>") for a missing file, malformed XML/URDF
 /// (urdfdom's message included), a non-tree structure, unsupported joints (floating, planar),
 /// non-finite, unparsable or out-of-range numbers (see validate_urdf_values; a link with mass > 0 needs a
 /// positive-definite inertia), bad meshes, bad <contact> values, or any element urdfdom reports and drops.
-RobotModel parse_urdf_file(const std::string& urdf_path);
+/// Thread-safe (urdfdom's process-global log handler is taken under one lock).
+RobotModel parse_urdf_file(const std::string& urdf_path, const ParseOptions& options = ParseOptions());
 
 /// Same for a document in memory; meshes are resolved against `base_directory`, errors name `source_name`.
 RobotModel parse_urdf_string(const std::string& xml, const std::string& base_directory,
-                             const std::string& source_name = "<string>");
+                             const std::string& source_name = "<string>",
+                             const ParseOptions& options = ParseOptions());
 
-}  // namespace ea::sim
+}  // namespace ea::urdf
