@@ -15,10 +15,15 @@ import pytest
 SCRIPT = Path(__file__).parent / "scripts" / "repro_episode.py"
 
 
+#: Per process. One episode takes 2-3 s on an idle 2-core machine; the limit only catches a hang
+#: (CI machines can be shared: builds beside the tests made one run exceed 300 s).
+TIMEOUT_S = 1200
+
+
 def _run(pad: int, hash_seed: int) -> str:
     env = {**os.environ, "PYTHONHASHSEED": str(hash_seed)}
     out = subprocess.run([sys.executable, str(SCRIPT), str(pad)], env=env, capture_output=True, text=True,
-                         timeout=300)
+                         timeout=TIMEOUT_S)
     assert out.returncode == 0, out.stderr[-2000:]
     return out.stdout.strip().splitlines()[-1]
 
