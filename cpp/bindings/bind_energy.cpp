@@ -335,15 +335,16 @@ void bind_energy(py::module_& m) {
   using denoise::EnergyAwareParams;
   using denoise::EnergyAwareResult;
   py::class_<EnergyAwareParams>(m, "EnergyAwareParams")
-      .def(py::init([](double tau_low, double tau_high, int k_max) {
-             EnergyAwareParams p{tau_low, tau_high, k_max};
+      .def(py::init([](double tau_low, double tau_high, int k_max, int k_min) {
+             EnergyAwareParams p{tau_low, tau_high, k_max, k_min};
              p.validate();
              return p;
            }),
-           py::arg("tau_low") = 4.0, py::arg("tau_high") = 10.0, py::arg("k_max") = 5)
+           py::arg("tau_low") = 4.0, py::arg("tau_high") = 10.0, py::arg("k_max") = 5, py::arg("k_min") = 1)
       .def_readonly("tau_low", &EnergyAwareParams::tau_low)
       .def_readonly("tau_high", &EnergyAwareParams::tau_high)
-      .def_readonly("k_max", &EnergyAwareParams::k_max);
+      .def_readonly("k_max", &EnergyAwareParams::k_max)
+      .def_readonly("k_min", &EnergyAwareParams::k_min);
 
   py::class_<EnergyAwareResult>(m, "EnergyAwareResult")
       .def_property_readonly("samples", [](const EnergyAwareResult& r) { return to_numpy(r.x); })

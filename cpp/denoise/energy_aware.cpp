@@ -68,15 +68,17 @@ void EnergyAwareParams::validate() const {
   require(tau_low <= tau_high, "tau_high",
           "expected tau_high >= tau_low (" + std::to_string(tau_low) + "), got " + std::to_string(tau_high));
   require(k_max >= 1, "k_max", "expected >= 1, got " + std::to_string(k_max));
+  require(k_min >= 1 && k_min <= k_max, "k_min",
+          "expected 1 <= k_min <= k_max (" + std::to_string(k_max) + "), got " + std::to_string(k_min));
 }
 
 int adaptive_step_count(double energy, const EnergyAwareParams& params) {
   if (!std::isfinite(energy)) return params.k_max;
-  if (energy < params.tau_low) return 1;
+  if (energy < params.tau_low) return params.k_min;
   if (energy > params.tau_high || params.tau_high == params.tau_low) return params.k_max;
   const double u = (energy - params.tau_low) / (params.tau_high - params.tau_low);
-  const int k = static_cast<int>(std::floor(1.0 + (params.k_max - 1) * u + 0.5));
-  return std::clamp(k, 1, params.k_max);
+  const int k = static_cast<int>(std::floor(params.k_min + (params.k_max - params.k_min) * u + 0.5));
+  return std::clamp(k, params.k_min, params.k_max);
 }
 
 EnergyAwareResult sample_adaptive(const Field& field, const energy::TotalEnergy& energy,
@@ -162,7 +164,7 @@ EnergyAwareResult sample_early_stop(const Field& field, const energy::TotalEnerg
       r.energy_trace[b].push_back(te.total[ii]);
       append_row(r.term_trace[b], trace_row(te, ii));
       append_row(r.x1_hat_trace[b], ev.x1_hat.row(ii));
-      if (te.total[ii] < params.tau_low || k == K - 1) {
+      if ((te.total[ii] < params.tau_low && k + 1 >= params.k_min) || k == K - 1) {
         r.x.row(b) = ev.x1_hat.row(ii);
         r.steps[b] = k + 1;
         append_row(r.trajectory[b], ev.x1_hat.row(ii));

@@ -2,11 +2,13 @@
 /// Energy-aware denoising (docs/design.md §5, paper §3.5) with flow-Euler steps on any Field.
 ///
 /// Algorithm 1 (adaptive): one field evaluation at s = 0 gives x1_hat_0 and E_0 = E_total(x1_hat_0);
-///   K = adaptive_step_count(E_0); then K uniform Euler steps (ds = 1/K) from the same x_0, the first
-///   reusing that evaluation: K field evaluations, 1 energy evaluation.
+///   K = adaptive_step_count(E_0) in [K_min, K_max]; then K uniform Euler steps (ds = 1/K) from the
+///   same x_0, the first reusing that evaluation: K field evaluations, 1 energy evaluation.
 /// Algorithm 2 (early stop): uniform grid s_k = k/K_max. At each k: evaluate the field at (x_k, s_k),
-///   x1_hat_k = x_k + (1 - s_k) v_k, E_k = E_total(x1_hat_k); if E_k < tau_low or k = K_max - 1,
-///   return x1_hat_k (the final step of size 1 - s_k); else x_{k+1} = x_k + v_k / K_max.
+///   x1_hat_k = x_k + (1 - s_k) v_k, E_k = E_total(x1_hat_k); if (E_k < tau_low and k + 1 >= K_min)
+///   or k = K_max - 1, return x1_hat_k (the final step of size 1 - s_k); else x_{k+1} = x_k + v_k / K_max.
+/// K_min = 1 is the paper's algorithms; a larger K_min is the floor that a field needing several
+/// steps to integrate accurately (a composed field, docs/design.md §5) can be given.
 ///   Stopping after evaluation k costs k + 1 field and k + 1 energy evaluations (<= K_max): O(K).
 /// Steps are counted as Euler updates including the final one, so steps == field evaluations.
 /// Rows of a batch are independent; rows that share s are evaluated together.
@@ -22,13 +24,15 @@ struct EnergyAwareParams {
   double tau_low = 4.0;   ///< paper's scale; calibrate with calibrate_thresholds
   double tau_high = 10.0;
   int k_max = 5;
-  /// Throws std::invalid_argument naming the offending field (tau finite, tau_low <= tau_high, k_max >= 1).
+  int k_min = 1;  ///< fewest steps (Alg. 1: the count below tau_low; Alg. 2: earliest stop); 1 = paper
+  /// Throws std::invalid_argument naming the offending field (tau finite, tau_low <= tau_high,
+  /// k_max >= 1, 1 <= k_min <= k_max).
   void validate() const;
 };
 
-/// Algorithm 1's step count: 1 if E < tau_low; k_max if E > tau_high or E is not finite; otherwise
-/// floor(1 + (k_max - 1) (E - tau_low) / (tau_high - tau_low) + 0.5) (round half up), clamped to
-/// [1, k_max]; when tau_low == tau_high and E == tau_low, k_max.
+/// Algorithm 1's step count: k_min if E < tau_low; k_max if E > tau_high or E is not finite; otherwise
+/// floor(k_min + (k_max - k_min) (E - tau_low) / (tau_high - tau_low) + 0.5) (round half up), clamped
+/// to [k_min, k_max]; when tau_low == tau_high and E == tau_low, k_max.
 int adaptive_step_count(double energy, const EnergyAwareParams& params);
 
 /// Result of an energy-aware sampler, B rows.

@@ -660,18 +660,19 @@ class EnergyAwareResult:
                    list(r.x1_hat_trace), float(r.wall_time_us), int(r.batched_field_calls))
 
 
-def _params(tau_low, tau_high, k_max):
+def _params(tau_low, tau_high, k_max, k_min=1):
     return _e.EnergyAwareParams(_real("tau_low", tau_low), _real("tau_high", tau_high),
-                                _int("k_max", k_max, 1, _denoise.MAX_STEPS))
+                                _int("k_max", k_max, 1, _denoise.MAX_STEPS), _int("k_min", k_min, 1, _denoise.MAX_STEPS))
 
 
-def adaptive_step_count(energy: float, tau_low: float = 4.0, tau_high: float = 10.0, k_max: int = 5) -> int:
-    """Algorithm 1's step count: 1 if ``energy < tau_low``; ``k_max`` if ``energy > tau_high`` or not
-    finite; otherwise ``floor(1 + (k_max - 1) (energy - tau_low) / (tau_high - tau_low) + 0.5)``
-    (linear, rounded half up), clamped to [1, k_max]."""
+def adaptive_step_count(energy: float, tau_low: float = 4.0, tau_high: float = 10.0, k_max: int = 5,
+                        k_min: int = 1) -> int:
+    """Algorithm 1's step count: ``k_min`` if ``energy < tau_low``; ``k_max`` if ``energy > tau_high``
+    or not finite; otherwise ``floor(k_min + (k_max - k_min) (energy - tau_low) / (tau_high - tau_low)
+    + 0.5)`` (linear, rounded half up), clamped to [k_min, k_max]. ``k_min = 1`` is the paper's."""
     if not isinstance(energy, numbers.Real):
         raise ValueError(f"energy: expected a real number, got {type(energy).__name__}")
-    return int(_e.adaptive_step_count(float(energy), _params(tau_low, tau_high, k_max)))
+    return int(_e.adaptive_step_count(float(energy), _params(tau_low, tau_high, k_max, k_min)))
 
 
 def _energy_inputs(field, energy, cond, energy_cond, x0, batch_size, seed):
@@ -691,7 +692,7 @@ def _energy_inputs(field, energy, cond, energy_cond, x0, batch_size, seed):
 
 def sample_adaptive(field, energy: TotalEnergy, *, cond=None, energy_cond=None, x0=None,
                     batch_size: Optional[int] = None, seed: int = 0, tau_low: float = 4.0, tau_high: float = 10.0,
-                    k_max: int = 5) -> EnergyAwareResult:
+                    k_max: int = 5, k_min: int = 1) -> EnergyAwareResult:
     """Algorithm 1 (adaptive denoising) with flow-Euler steps.
 
     One field evaluation at s = 0 gives ``x1_hat`` and ``E_total(x1_hat)``; ``K =``
@@ -706,23 +707,24 @@ def sample_adaptive(field, energy: TotalEnergy, *, cond=None, energy_cond=None, 
             the field takes the energy layout, as a :class:`GuidedField` does).
         x0, batch_size, seed: initial noise as in :func:`energyaction.denoise.sample_flow`.
         tau_low, tau_high, k_max: thresholds (use :func:`calibrate_thresholds`) and step cap.
+        k_min: the step count below ``tau_low`` (1, the paper's, by default; 1 <= k_min <= k_max).
     """
-    p = _params(tau_low, tau_high, k_max)
+    p = _params(tau_low, tau_high, k_max, k_min)
     f, c, x0, ec = _energy_inputs(field, energy, cond, energy_cond, x0, batch_size, seed)
     return EnergyAwareResult._from_core(_e.sample_adaptive(f, energy._c, x0, c, ec, p))
 
 
 def sample_early_stop(field, energy: TotalEnergy, *, cond=None, energy_cond=None, x0=None,
                       batch_size: Optional[int] = None, seed: int = 0, tau_low: float = 4.0,
-                      k_max: int = 5) -> EnergyAwareResult:
+                      k_max: int = 5, k_min: int = 1) -> EnergyAwareResult:
     """Algorithm 2 (early-stop denoising) on the uniform grid ``s_k = k / k_max``.
 
     At each k: evaluate the field, ``x1_hat_k = x_k + (1 - s_k) v_k``, ``E_k = E_total(x1_hat_k)``;
-    stop and return ``x1_hat_k`` as soon as ``E_k < tau_low`` (or at k = k_max - 1), else take the
-    Euler step. Stopping after evaluation k costs k + 1 field and energy evaluations (<= k_max).
-    Arguments as :func:`sample_adaptive`.
+    stop and return ``x1_hat_k`` as soon as ``E_k < tau_low`` and at least ``k_min`` evaluations
+    were made (or at k = k_max - 1), else take the Euler step. Stopping after evaluation k costs
+    k + 1 field and energy evaluations (<= k_max). Arguments as :func:`sample_adaptive`.
     """
-    p = _params(tau_low, tau_low, k_max)  # tau_high is not used by Algorithm 2
+    p = _params(tau_low, tau_low, k_max, k_min)  # tau_high is not used by Algorithm 2
     f, c, x0, ec = _energy_inputs(field, energy, cond, energy_cond, x0, batch_size, seed)
     return EnergyAwareResult._from_core(_e.sample_early_stop(f, energy._c, x0, c, ec, p))
 

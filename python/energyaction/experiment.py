@@ -91,6 +91,7 @@ class ExperimentConfig:
     steps: Optional[int] = None          # fixed-step sampling steps (None: eval.methods.FLOW_STEPS / kind default)
     gamma_max: Optional[float] = 0.03    # peak coordination guidance (eval.methods.MethodOptions)
     k_max: int = 50                      # step cap of Algorithms 1-2 (eval.methods.FLOW_STEPS)
+    k_min: Optional[int] = None          # fewest steps of Algorithms 1-2 (None: eval.methods.ALG_K_MIN)
     ee_weight: Optional[float] = None    # fixed guidance weight of the ee term (None: eval.methods.EE_WEIGHT)
     #: "module" or "module:function" imported (and called) first in every process, e.g. to
     #: register user-defined tasks ("energyaction.train.synthetic:register_synthetic_tasks").
@@ -163,6 +164,8 @@ class ExperimentConfig:
     def method_options(self):
         from .eval.methods import MethodOptions
         extra = {} if self.ee_weight is None else {"ee_weight": self.ee_weight}
+        if self.k_min is not None:
+            extra["k_min"] = self.k_min
         return MethodOptions(steps=self.steps, gamma_max=self.gamma_max, k_max=self.k_max, **extra)
 
     def eval_seeds(self, task: str) -> List[int]:
@@ -586,6 +589,7 @@ def add_arguments(p: argparse.ArgumentParser, defaults: Optional[ExperimentConfi
     p.add_argument("--steps", type=int, default=d["steps"], help="fixed-step sampling steps (default: flow 20 joint/independent, 50 composed)")
     p.add_argument("--gamma-max", type=float, default=d["gamma_max"], help=f"peak guidance (default {d['gamma_max']})")
     p.add_argument("--k-max", type=int, default=d["k_max"], help=f"step cap of Alg. 1/2 (default {d['k_max']})")
+    p.add_argument("--k-min", type=int, default=d["k_min"], help="fewest steps of Alg. 1/2 (default: eval.methods.ALG_K_MIN)")
     p.add_argument("--ee-weight", type=float, default=d["ee_weight"],
                    help="fixed guidance weight of the hand-clearance term E_ee (default: eval.methods.EE_WEIGHT)")
     p.add_argument("--device", default=d["device"], help="auto (CUDA when available, else CPU) | cpu | cuda")
@@ -605,7 +609,7 @@ def config_from_args(args: argparse.Namespace, base: Optional[ExperimentConfig] 
               kind=args.kind, workers=args.workers, device=args.device,
               progress=not args.no_progress and (base.progress if base else True),
               max_keyposes=args.max_keyposes, setup=args.setup, steps=args.steps, gamma_max=args.gamma_max,
-              k_max=args.k_max, ee_weight=args.ee_weight, eval_seed=args.eval_seed, backend=args.backend,
+              k_max=args.k_max, k_min=args.k_min, ee_weight=args.ee_weight, eval_seed=args.eval_seed, backend=args.backend,
               ray_address=args.ray_address)
     for name in ("pretrain_demos", "pretrain_steps", "finetune_steps", "prior_steps", "joint_steps", "coord_steps",
                  "batch_size", "hidden", "depth", "collect_seed"):

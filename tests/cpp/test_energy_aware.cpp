@@ -73,6 +73,22 @@ TEST(EnergyAware, AdaptiveStepCountTable) {
   } catch (const std::invalid_argument& e) {
     EXPECT_EQ(std::string(e.what()).rfind("tau_high:", 0), 0u);
   }
+  // k_min: the count below tau_low, and the bottom of the linear ramp.
+  const EnergyAwareParams floor3{2.0, 6.0, 11, 3};
+  EXPECT_EQ(adaptive_step_count(-1.0, floor3), 3);
+  EXPECT_EQ(adaptive_step_count(2.0, floor3), 3);   // 3 + 8 * 0
+  EXPECT_EQ(adaptive_step_count(4.0, floor3), 7);   // 3 + 8 * 0.5
+  EXPECT_EQ(adaptive_step_count(5.9, floor3), 11);  // 3 + 8 * 0.975 = 10.8 -> 11
+  EXPECT_EQ(adaptive_step_count(7.0, floor3), 11);
+  EXPECT_EQ(adaptive_step_count(std::nan(""), floor3), 11);
+  for (const int bad : {0, 12}) {
+    try {
+      EnergyAwareParams{2.0, 6.0, 11, bad}.validate();
+      ADD_FAILURE() << "k_min " << bad;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_EQ(std::string(e.what()).rfind("k_min:", 0), 0u) << e.what();
+    }
+  }
   EXPECT_THROW((EnergyAwareParams{1.0, 2.0, 0}.validate()), std::invalid_argument);
 }
 
@@ -118,6 +134,15 @@ TEST(EnergyAware, AdaptiveUsesMappedStepsAndReusesFirstEvaluation) {
   // K = 1 rows return exactly the first evaluation's x1_hat.
   for (int b = 0; b < B; ++b)
     if (r.steps[b] == 1) EXPECT_EQ((r.x.row(b) - r.x1_hat_trace[b].row(0)).cwiseAbs().maxCoeff(), 0.0);
+  // A floor k_min: the easy rows take k_min steps, the same as k_min plain Euler steps.
+  const EnergyAwareParams floored{p.tau_low, p.tau_high, 5, 3};
+  const EnergyAwareResult rf = sample_adaptive(*st.sc.composed, st.total, x0, cond, ecd, floored);
+  EXPECT_EQ(rf.steps.minCoeff(), 3);
+  for (int b = 0; b < B; ++b) {
+    EXPECT_EQ(rf.steps[b], adaptive_step_count(e0[b], floored));
+    const auto plain = sample_flow(*st.sc.composed, x0.row(b), cond.row(b), rf.steps[b]);
+    EXPECT_LT((rf.x.row(b) - plain.samples.row(0)).cwiseAbs().maxCoeff(), 1e-12) << "row " << b;
+  }
 }
 
 TEST(EnergyAware, EarlyStopBoundsStepsAndStopsEarlyOnEasyCases) {
@@ -163,6 +188,17 @@ TEST(EnergyAware, EarlyStopBoundsStepsAndStopsEarlyOnEasyCases) {
       EXPECT_EQ((r.x.row(b) - r.x1_hat_trace[b].bottomRows(1)).cwiseAbs().maxCoeff(), 0.0);
     }
     if (k_max == 5) EXPECT_LT(r.steps.cast<double>().mean(), 5.0);  // some rows stop early
+  }
+  // k_min: no stop before k_min evaluations, whatever the energy; the same path up to there.
+  const EnergyAwareParams always_low{1e300, 1e300, 8, 1}, floor4{1e300, 1e300, 8, 4};
+  const EnergyAwareResult r1 = sample_early_stop(*st.sc.composed, st.total, x0, cond, ecd, always_low);
+  const EnergyAwareResult r4 = sample_early_stop(*st.sc.composed, st.total, x0, cond, ecd, floor4);
+  EXPECT_EQ(r1.steps.maxCoeff(), 1);
+  EXPECT_EQ(r4.steps.minCoeff(), 4);
+  EXPECT_EQ(r4.steps.maxCoeff(), 4);
+  for (int b = 0; b < B; ++b) {
+    EXPECT_EQ(r4.trajectory[b].rows(), 5);
+    EXPECT_LT((r4.trajectory[b].row(1) - r1.trajectory[b].row(0) - (1.0 / 8) * (r1.x1_hat_trace[b].row(0) - r1.trajectory[b].row(0))).cwiseAbs().maxCoeff(), 1e-12);
   }
 }
 

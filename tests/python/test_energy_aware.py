@@ -63,6 +63,24 @@ def test_adaptive_step_count_rejects_bad_thresholds():
         energy.adaptive_step_count(1.0, k_max=0)
 
 
+def test_k_min_floors_both_algorithms(setup):
+    assert energy.adaptive_step_count(-1.0, tau_low=2.0, tau_high=6.0, k_max=11, k_min=3) == 3
+    assert energy.adaptive_step_count(4.0, tau_low=2.0, tau_high=6.0, k_max=11, k_min=3) == 7
+    with pytest.raises(ValueError, match=r"^k_min:"):
+        energy.adaptive_step_count(1.0, k_max=5, k_min=6)
+    with pytest.raises(ValueError, match=r"^k_min:"):
+        energy.adaptive_step_count(1.0, k_max=5, k_min=0)
+    comp, total, _, _ = setup
+    cond, ecd = observations(setup, 12, 4)
+    easy = dn.sample_adaptive(comp, total, cond=cond, energy_cond=ecd, tau_low=1e12, tau_high=1e12, k_max=8, k_min=4)
+    np.testing.assert_array_equal(easy.steps, 4)
+    np.testing.assert_allclose(easy.samples, dn.sample_flow(comp, 4, cond=cond).samples, atol=1e-12)
+    stop = dn.sample_early_stop(comp, total, cond=cond, energy_cond=ecd, tau_low=1e12, k_max=8, k_min=3)
+    np.testing.assert_array_equal(stop.steps, 3)
+    with pytest.raises(ValueError, match=r"^k_min:"):
+        dn.sample_early_stop(comp, total, cond=cond, energy_cond=ecd, tau_low=1.0, k_max=4, k_min=5)
+
+
 def test_adaptive_sampler_maps_energies_to_steps(setup):
     comp, total, _, _ = setup
     cond, ecd = observations(setup, 24, 1)

@@ -211,6 +211,28 @@ def test_sandbox_coordination_and_hand_clearance_guidance_defaults(tmp_path):
         MethodOptions(ee_weight=-1.0)
 
 
+def test_energy_aware_floor_and_threshold_quantile_options(tmp_path):
+    """Algorithms 1-2 take k_min and a tau_low quantile from the stored calibration quantiles."""
+    from energyaction.eval import models as models_module
+    from energyaction.eval.methods import ALG_K_MIN, MethodOptions
+    assert MethodOptions().k_min == ALG_K_MIN
+    assert ExperimentConfig(bimanual_tasks=["coordinated_push_box"], k_min=7).method_options().k_min == 7
+    with pytest.raises(ValueError, match="^k_min"):
+        MethodOptions(k_min=0)
+    with pytest.raises(ValueError, match="^k_min"):
+        MethodOptions(k_max=10, k_min=11)
+    with pytest.raises(ValueError, match="^tau_low_quantile"):
+        MethodOptions(tau_low_quantile=1.5)
+    cal = {"tau_low": 2.0, "tau_high": 9.0, "energy_quantiles": {"0.1": 0.5, "0.5": 2.0, "0.9": 9.0}}
+    ms = models_module.ModelSet(tmp_path, None, None, None, None, None, cal)
+    assert ms.thresholds() == (2.0, 9.0)
+    assert ms.thresholds(0.1) == (0.5, 9.0)
+    assert ms.thresholds(0.1, 0.5) == (0.5, 2.0)
+    with pytest.raises(ValueError, match="^tau_low_quantile: 0.3 is not among"):
+        ms.thresholds(0.3)
+    assert 0.05 in models_module.CALIBRATION_QUANTILES and 0.99 in models_module.CALIBRATION_QUANTILES
+
+
 @pytest.mark.slow
 def test_no_pretraining_trains_the_arms_from_scratch(tmp_path):
     """unimanual_tasks=[] (paper Fig. 4 at 0 tasks): stage 1 is a fresh initialisation, stage 2

@@ -50,6 +50,12 @@ FLOW_STEPS = {"joint": 20, "independent": 20, "composed": 50}
 #: (GammaSchedule.fixed_weights); 0 is the paper's guidance.
 EE_WEIGHT = 1000.0
 
+#: Algorithms 1-2 in the sandbox (docs/results/README.md, "Energy-aware denoising"): the fewest
+#: steps and the quantile of the calibration energies used as tau_low. K_MIN 1 and the calibrated
+#: quantile (None) are the paper's algorithms.
+ALG_K_MIN = 1
+ALG_TAU_LOW_QUANTILE: Optional[float] = None
+
 
 @dataclass(frozen=True)
 class MethodOptions:
@@ -68,6 +74,12 @@ class MethodOptions:
     k_max: int = FLOW_STEPS["composed"]
     learned_weights: bool = True
     ee_weight: float = EE_WEIGHT
+    #: Algorithms 1-2: fewest steps (Alg. 1: the count below tau_low; Alg. 2: earliest stop).
+    k_min: int = ALG_K_MIN
+    #: Algorithms 1-2: quantiles of the calibration energies used as tau_low / tau_high (None: the
+    #: ones the thresholds were calibrated at, calibration.json's q_low / q_high).
+    tau_low_quantile: Optional[float] = ALG_TAU_LOW_QUANTILE
+    tau_high_quantile: Optional[float] = None
 
     def __post_init__(self):
         if self.steps is not None and int(self.steps) < 1:
@@ -76,6 +88,12 @@ class MethodOptions:
             raise ValueError(f"gamma_max: expected >= 0 or None, got {self.gamma_max}")
         if int(self.k_max) < 1:
             raise ValueError(f"k_max: expected >= 1, got {self.k_max}")
+        if not 1 <= int(self.k_min) <= int(self.k_max):
+            raise ValueError(f"k_min: expected 1 <= k_min <= k_max ({self.k_max}), got {self.k_min}")
+        for name in ("tau_low_quantile", "tau_high_quantile"):
+            q = getattr(self, name)
+            if q is not None and not 0.0 <= float(q) <= 1.0:
+                raise ValueError(f"{name}: expected a quantile in [0, 1] or None, got {q}")
         if not (np.isfinite(float(self.ee_weight)) and float(self.ee_weight) >= 0):
             raise ValueError(f"ee_weight: expected a finite value >= 0, got {self.ee_weight}")
 
@@ -128,9 +146,11 @@ class EnergyAwareActor:
     def __post_init__(self):
         if self.algorithm not in (1, 2):
             raise ValueError(f"algorithm: expected 1 or 2, got {self.algorithm}")
-        self.tau_low, self.tau_high = self.models.thresholds()
         o = self.options
-        self.k_max = int(o.k_max)
+        self.tau_low, self.tau_high = self.models.thresholds(o.tau_low_quantile, o.tau_high_quantile)
+        if self.tau_high < self.tau_low:
+            raise ValueError(f"tau_high_quantile: gives tau_high {self.tau_high} below tau_low {self.tau_low}")
+        self.k_max, self.k_min = int(o.k_max), int(o.k_min)
         self.field = self.models.guided(learned=o.learned_weights, gamma_max=o.gamma_max, ee_weight=o.ee_weight)
         self.energy = self.models.total_energy(learned=o.learned_weights)
 
@@ -143,10 +163,10 @@ class EnergyAwareActor:
         E = _energy()
         if self.algorithm == 1:
             res = E.sample_adaptive(self.field, self.energy, cond=cond, x0=x0, tau_low=self.tau_low,
-                                    tau_high=self.tau_high, k_max=self.k_max)
+                                    tau_high=self.tau_high, k_max=self.k_max, k_min=self.k_min)
         else:
             res = E.sample_early_stop(self.field, self.energy, cond=cond, x0=x0, tau_low=self.tau_low,
-                                      k_max=self.k_max)
+                                      k_max=self.k_max, k_min=self.k_min)
         x = np.asarray(res.samples)[0]
         action = _binarize_grippers(_BIMANUAL_CODEC.decode(x))
         return Decision(action, int(np.asarray(res.steps)[0]), int(np.asarray(res.field_evaluations)[0]),

@@ -272,10 +272,28 @@ class ModelSet:
     def joint_cond(self, obs: Mapping[str, np.ndarray], history: np.ndarray) -> np.ndarray:
         return self.joint.encoder.joint(obs, history).astype(np.float64)
 
-    def thresholds(self) -> Tuple[float, float]:
+    def thresholds(self, q_low: Optional[float] = None, q_high: Optional[float] = None) -> Tuple[float, float]:
+        """(tau_low, tau_high) of Algorithms 1-2: the calibrated ones, or the calibration energies'
+        ``q_low`` / ``q_high`` quantiles (one of the stored quantiles, calibration.json
+        ``energy_quantiles``)."""
         if "tau_low" not in self.calibration:
             raise ValueError(f"calibration: {self.folder} has no calibrated thresholds (stage 2 calibration)")
-        return float(self.calibration["tau_low"]), float(self.calibration["tau_high"])
+        stored = self.calibration.get("energy_quantiles", {})
+
+        def pick(name: str, q: Optional[float], default: float) -> float:
+            if q is None:
+                return default
+            for key, value in stored.items():
+                if abs(float(key) - float(q)) < 1e-9:
+                    return float(value)
+            raise ValueError(f"{name}: {q} is not among the stored calibration quantiles of {self.folder} "
+                             f"({sorted(float(k) for k in stored)})")
+        return (pick("tau_low_quantile", q_low, float(self.calibration["tau_low"])),
+                pick("tau_high_quantile", q_high, float(self.calibration["tau_high"])))
+
+
+#: Quantiles of the initial-step energies stored in calibration.json (MethodOptions.tau_*_quantile).
+CALIBRATION_QUANTILES = (0.05, 0.1, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.7, 0.75, 0.8, 0.9, 0.95, 0.99)
 
 
 def calibrate(models: ModelSet, samples: Mapping[str, np.ndarray], samples_per_observation: int = 4, seed: int = 0,
@@ -289,4 +307,4 @@ def calibrate(models: ModelSet, samples: Mapping[str, np.ndarray], samples_per_o
     tau_low, tau_high, e = cal.tau_low, cal.tau_high, np.asarray(cal.energies)
     return {"tau_low": float(tau_low), "tau_high": float(tau_high), "k_max": int(k_max), "q_low": q_low,
             "q_high": q_high, "observations": int(len(cond)), "energy_quantiles": {
-                str(q): float(np.quantile(e, q)) for q in (0.1, 0.25, 0.5, 0.75, 0.9)}}
+                str(q): float(np.quantile(e, q)) for q in CALIBRATION_QUANTILES}}

@@ -7,7 +7,7 @@ Tuning seeds must differ from the evaluation seeds of the reported tables (``--e
 defaults to 7000001; the study's default is 1000003), so that defaults are never tuned on the
 episodes they are ranked on. Prints success and arm-arm collision counts per value and task.
 Options: any :class:`energyaction.eval.methods.MethodOptions` field (``gamma_max``, ``steps``,
-``k_max``, ``ee_weight``), or ``d_ee`` / ``d_joint`` / ``joint_mode`` / ``ee_mode`` / ``d_hand``
+``k_max``, ``k_min``, ``tau_low_quantile``, ``ee_weight``), or ``d_ee`` / ``d_joint`` / ``joint_mode`` / ``ee_mode`` / ``d_hand``
 (coordination parameters).
 """
 from __future__ import annotations
@@ -24,7 +24,7 @@ _COORD = ("d_ee", "d_joint", "joint_mode", "ee_mode", "d_hand")
 def _parse(option: str, text: str):
     if option in ("joint_mode", "ee_mode"):
         return text
-    if option in ("steps", "k_max"):
+    if option in ("steps", "k_max", "k_min"):
         return int(text)
     return float(text)
 
