@@ -181,6 +181,18 @@ void add_difference(Block&& dst, const FieldEval& c, const FieldEval& u, double 
 }
 }  // namespace
 
+double ComposedField::prior_until() const {
+  const std::lock_guard<std::mutex> lock(mutex_);
+  return prior_until_;
+}
+
+void ComposedField::set_prior_until(double prior_until) {
+  require(std::isfinite(prior_until) && prior_until >= 0.0 && prior_until <= 1.0, "prior_until",
+          "expected a value in [0, 1], got " + std::to_string(prior_until));
+  const std::lock_guard<std::mutex> lock(mutex_);
+  prior_until_ = prior_until;
+}
+
 void ComposedField::evaluate(const Eigen::Ref<const RowMatrixXd>& x, double s, const Eigen::Ref<const RowMatrixXd>& cond,
                              bool use_condition, FieldEval& out) const {
   denoise::check_evaluate_args(*this, x, s, cond, use_condition);
@@ -192,9 +204,10 @@ void ComposedField::evaluate(const Eigen::Ref<const RowMatrixXd>& x, double s, c
   out.v.resize(B, dim());
   auto v_left = out.v.leftCols(dim_left_);
   auto v_right = out.v.rightCols(dim_right_);
+  const bool use_prior = prior_ && s <= prior_until_;
 
   if (!use_condition) {
-    if (prior_) {
+    if (use_prior) {
       prior_->evaluate(x, s, no_cond, false, prior_eval_);
       out.v = prior_eval_.v;
     } else {
@@ -209,7 +222,7 @@ void ComposedField::evaluate(const Eigen::Ref<const RowMatrixXd>& x, double s, c
 
   const auto c_left = cond.leftCols(cond_left_);
   const auto c_right = cond.rightCols(cond_right_);
-  if (prior_ && stages_ && parallel_ && right_distinct_) {
+  if (use_prior && stages_ && parallel_ && right_distinct_) {
     // Staged prior: ops [0, k) here before the left arm; the right arm, then ops [k, n) on the helper.
     denoise::check_evaluate_args(*prior_, x, s, no_cond, false);
     std::atomic<int> first_done{0};  // 1: stage one finished, 2: it threw
@@ -239,7 +252,7 @@ void ComposedField::evaluate(const Eigen::Ref<const RowMatrixXd>& x, double s, c
     out.v = prior_eval_.v;
     add_difference(v_left, left_c_, left_u_, w_left_);
     add_difference(v_right, right_c_, right_u_, w_right_);
-  } else if (prior_) {
+  } else if (use_prior) {
     run_arms(
         [&] {
           prior_->evaluate(x, s, no_cond, false, prior_eval_);

@@ -18,6 +18,10 @@ namespace ea::compose {
 /// are combined in the common frame, where x1_hat, eps_hat and v are affine in each other, so the
 /// same combination holds for them. use_condition = false returns the prior alone.
 ///
+/// Prior interval (prior_until, default 1 = the paper's composition at every s): the prior is used
+/// for s <= prior_until only; above it the default prior [v_L(x_L|none); v_R(x_R|none)] takes its
+/// place, so the low-noise end of the integration is the arms' own (see docs/design.md §3).
+///
 /// Parallel evaluation (default on multi-core machines): the right arm runs on a persistent helper
 /// thread (HelperThread) while the calling thread runs the prior and the left arm. When the prior
 /// is a FlowPolicy, its network is split in two stages (split_op()): the calling thread runs the
@@ -53,6 +57,10 @@ class ComposedField : public denoise::Field {
   double w_right() const { return w_right_; }
   /// Weights are finite (negative allowed: it subtracts that arm's guidance).
   void set_weights(double w_left, double w_right);
+  /// Largest s at which the prior is used (in [0, 1]; 1: always). See the class comment.
+  double prior_until() const;
+  /// Throws std::invalid_argument ("prior_until: ...") outside [0, 1] or when not finite.
+  void set_prior_until(double prior_until);
   /// Whether parallel evaluation is requested (it applies when right is a different object from left).
   bool parallel() const;
   /// Turn parallel evaluation on or off; off stops the helper thread (started again on demand).
@@ -73,6 +81,7 @@ class ComposedField : public denoise::Field {
 
   denoise::FieldPtr left_, right_, prior_;
   double w_left_ = 1.0, w_right_ = 1.0;
+  double prior_until_ = 1.0;
   int dim_left_ = 0, dim_right_ = 0, cond_left_ = 0, cond_right_ = 0;
   bool parallel_ = false;
   bool right_distinct_ = false;  // right is not the same object as left (parallel may apply)

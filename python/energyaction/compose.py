@@ -40,13 +40,18 @@ class ComposedField(FieldMixin, _core.compose.ComposedField):
             bit-identical to ``parallel=False``. It applies only when ``right`` is a different
             object from ``left`` and ``prior``. Exceptions of either arm (Python ones included)
             propagate unchanged to the caller.
+        prior_until: the prior is used for ``s <= prior_until`` only (in [0, 1]; 1, the default,
+            is the paper's composition at every s); above it the default prior
+            ``[v_L(x_L|none); v_R(x_R|none)]`` takes its place, so the low-noise end of the
+            integration is the arms' own (docs/design.md §3).
 
     ``dim = D_L + D_R``; ``cond_dim = C_L + C_R``; ``use_condition=False`` gives the prior alone.
     All kinds are combined in the common frame, where ``x1_hat``, ``eps_hat`` and ``v`` are affine
     in each other, so the same combination holds for all three outputs.
     """
 
-    def __init__(self, left, right, prior=None, w_left: float = 1.0, w_right: float = 1.0, parallel=None):
+    def __init__(self, left, right, prior=None, w_left: float = 1.0, w_right: float = 1.0, parallel=None,
+                 prior_until: float = 1.0):
         if left is None:
             raise ValueError("left: expected a field, got None")
         if right is None:
@@ -56,7 +61,7 @@ class ComposedField(FieldMixin, _core.compose.ComposedField):
         right_field = left_field if right is left else as_field(right)
         super().__init__(left_field, right_field, None if prior is None else as_field(prior),
                          _real("w_left", w_left), _real("w_right", w_right),
-                         None if parallel is None else _flag("parallel", parallel))
+                         None if parallel is None else _flag("parallel", parallel), _real("prior_until", prior_until))
 
     def set_weights(self, w_left: float, w_right: float) -> None:
         """Set both arm weights (finite; negative subtracts that arm's guidance)."""
@@ -70,6 +75,15 @@ class ComposedField(FieldMixin, _core.compose.ComposedField):
     @parallel.setter
     def parallel(self, value) -> None:
         _core.compose.ComposedField.parallel.fset(self, _flag("parallel", value))
+
+    @property
+    def prior_until(self) -> float:
+        """Largest s at which the prior is used (see the class docstring)."""
+        return _core.compose.ComposedField.prior_until.fget(self)
+
+    @prior_until.setter
+    def prior_until(self, value) -> None:
+        _core.compose.ComposedField.prior_until.fset(self, _real("prior_until", value))
 
     @property
     def helper_evaluations(self) -> int:

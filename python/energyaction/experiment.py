@@ -92,6 +92,7 @@ class ExperimentConfig:
     gamma_max: Optional[float] = 0.03    # peak coordination guidance (eval.methods.MethodOptions)
     k_max: int = 50                      # step cap of Algorithms 1-2 (eval.methods.FLOW_STEPS)
     k_min: Optional[int] = None          # fewest steps of Algorithms 1-2 (None: eval.methods.ALG_K_MIN)
+    prior_until: Optional[float] = None  # prior interval of the composed methods (None: eval.methods.PRIOR_UNTIL)
     ee_weight: Optional[float] = None    # fixed guidance weight of the ee term (None: eval.methods.EE_WEIGHT)
     #: "module" or "module:function" imported (and called) first in every process, e.g. to
     #: register user-defined tasks ("energyaction.train.synthetic:register_synthetic_tasks").
@@ -166,6 +167,8 @@ class ExperimentConfig:
         extra = {} if self.ee_weight is None else {"ee_weight": self.ee_weight}
         if self.k_min is not None:
             extra["k_min"] = self.k_min
+        if self.prior_until is not None:
+            extra["prior_until"] = self.prior_until
         return MethodOptions(steps=self.steps, gamma_max=self.gamma_max, k_max=self.k_max, **extra)
 
     def eval_seeds(self, task: str) -> List[int]:
@@ -306,17 +309,39 @@ def _fault_injected(key: str) -> bool:
     return True
 
 
+def eval_signature(cfg: ExperimentConfig, method: str, task: str) -> str:
+    """Hash of everything an evaluated cell depends on besides the models: the method options,
+    the evaluation seeds, the horizon, the arm kind and the sandbox's coordination settings. A
+    cached record with another signature (or none) is evaluated again, so changing e.g.
+    ``--ee-weight`` or ``--episodes`` in the same ``--out`` never returns stale numbers."""
+    import hashlib
+    from .eval.models import SANDBOX_COORDINATION
+    what = {"options": asdict(cfg.method_options()), "seeds": list(cfg.eval_seeds(task)), "method": method,
+            "max_keyposes": cfg.max_keyposes, "kind": cfg.kind, "coordination": dict(SANDBOX_COORDINATION)}
+    return hashlib.sha256(json.dumps(what, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def _read_eval_record(store, key: str, signature: str) -> Optional[Dict]:
+    """The cached record of ``key`` when it exists and was made with ``signature``, else None."""
+    if not store.exists(key):
+        return None
+    try:
+        rec = json.loads(store.read_bytes(key))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        from .errors import FileFormatError
+        raise FileFormatError(f"{key}: not a valid evaluation record ({exc})") from None
+    return rec if isinstance(rec, dict) and rec.get("signature") == signature else None
+
+
 def run_eval_cell(cfg: ExperimentConfig, seed: int, n: int, method: str, task: str) -> Dict:
     from .eval.methods import build_actor
     from .eval.models import ModelSet
     from .eval.rollout import evaluate_actor, record_from_episodes
     store, key = artefact_store(cfg), eval_key(seed, n, method, task)
-    if store.exists(key):
-        try:
-            return json.loads(store.read_bytes(key))
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-            from .errors import FileFormatError
-            raise FileFormatError(f"{key}: not a valid evaluation record ({exc})") from None
+    signature = eval_signature(cfg, method, task)
+    cached = _read_eval_record(store, key, signature)
+    if cached is not None:
+        return cached
     from .envs import make_env
     t0 = time.perf_counter()
     models = ModelSet.load(stage2_dir(cfg, seed, n), kinds=method_kinds(method, cfg.kind))
@@ -329,6 +354,7 @@ def run_eval_cell(cfg: ExperimentConfig, seed: int, n: int, method: str, task: s
     episodes = evaluate_actor(make, actor, seeds, progress=cfg.unit_progress, desc=f"{method} {task} n={n} s={seed}")
     rec = record_from_episodes(method, task, n, seed, episodes)
     rec["seconds"] = time.perf_counter() - t0
+    rec["signature"] = signature
     store.write_bytes(key, json.dumps(rec).encode())
     return rec
 
@@ -467,6 +493,10 @@ def _cached_units(cfg: ExperimentConfig, graph) -> Dict[str, object]:
         elif u.phase == "stage2":
             if (stage2_dir(cfg, u.args[1], u.args[2]) / "stage2.json").exists():
                 done[u.key] = run_stage2_cell(cfg, u.args[1], u.args[2], [])
+        elif u.phase == "eval":
+            rec = _read_eval_record(store, u.key, eval_signature(cfg, u.args[3], u.args[4]))
+            if rec is not None:
+                done[u.key] = rec
         elif store.exists(u.key):
             done[u.key] = json.loads(store.read_bytes(u.key))
     return done
@@ -590,6 +620,8 @@ def add_arguments(p: argparse.ArgumentParser, defaults: Optional[ExperimentConfi
     p.add_argument("--gamma-max", type=float, default=d["gamma_max"], help=f"peak guidance (default {d['gamma_max']})")
     p.add_argument("--k-max", type=int, default=d["k_max"], help=f"step cap of Alg. 1/2 (default {d['k_max']})")
     p.add_argument("--k-min", type=int, default=d["k_min"], help="fewest steps of Alg. 1/2 (default: eval.methods.ALG_K_MIN)")
+    p.add_argument("--prior-until", type=float, default=d["prior_until"],
+                   help="the composed methods use the bimanual prior for s <= this (default: eval.methods.PRIOR_UNTIL)")
     p.add_argument("--ee-weight", type=float, default=d["ee_weight"],
                    help="fixed guidance weight of the hand-clearance term E_ee (default: eval.methods.EE_WEIGHT)")
     p.add_argument("--device", default=d["device"], help="auto (CUDA when available, else CPU) | cpu | cuda")
@@ -609,7 +641,7 @@ def config_from_args(args: argparse.Namespace, base: Optional[ExperimentConfig] 
               kind=args.kind, workers=args.workers, device=args.device,
               progress=not args.no_progress and (base.progress if base else True),
               max_keyposes=args.max_keyposes, setup=args.setup, steps=args.steps, gamma_max=args.gamma_max,
-              k_max=args.k_max, k_min=args.k_min, ee_weight=args.ee_weight, eval_seed=args.eval_seed, backend=args.backend,
+              k_max=args.k_max, k_min=args.k_min, prior_until=args.prior_until, ee_weight=args.ee_weight, eval_seed=args.eval_seed, backend=args.backend,
               ray_address=args.ray_address)
     for name in ("pretrain_demos", "pretrain_steps", "finetune_steps", "prior_steps", "joint_steps", "coord_steps",
                  "batch_size", "hidden", "depth", "collect_seed"):

@@ -272,6 +272,49 @@ class RendezvousField : public Field {
 };
 }  // namespace
 
+TEST(ComposedField, PriorIntervalSwitchesToTheArmsAboveIt) {
+  // prior_until = 0.5: the prior composition for s <= 0.5, the independent arms above (bit for
+  // bit, sequential and parallel, staged FlowPolicy prior included); 1.0 (default) is always the prior.
+  auto left = std::make_shared<FlowPolicy>(small_net(10, 6, 1));
+  auto right = std::make_shared<FlowPolicy>(small_net(10, 5, 2));
+  auto prior = std::make_shared<FlowPolicy>(small_net(20, 0, 3));
+  const RowMatrixXd x = standard_normal(3, 20, 5), cond = standard_normal(3, 11, 6);
+  for (bool parallel : {false, true}) {
+    ComposedField with(left, right, prior, 1.0, 1.0, parallel), without(left, right, nullptr, 1.0, 1.0, parallel);
+    ComposedField interval(left, right, prior, 1.0, 1.0, parallel);
+    EXPECT_EQ(interval.prior_until(), 1.0);
+    interval.set_prior_until(0.5);
+    EXPECT_EQ(interval.prior_until(), 0.5);
+    for (double s : {0.0, 0.3, 0.5, 0.51, 0.9}) {
+      FieldEval a, b;
+      interval.evaluate(x, s, cond, true, a);
+      (s <= 0.5 ? with : without).evaluate(x, s, cond, true, b);
+      EXPECT_EQ(a.v, b.v) << "s " << s << " parallel " << parallel;
+      EXPECT_EQ(a.x1_hat, b.x1_hat) << "s " << s;
+      interval.evaluate(x, s, cond, false, a);
+      (s <= 0.5 ? with : without).evaluate(x, s, cond, false, b);
+      EXPECT_EQ(a.v, b.v) << "unconditional, s " << s;
+    }
+    // Sampling: 4 Euler steps at s = 0, .25, .5, .75 use the prior in the first three only.
+    ComposedField zero(left, right, prior, 1.0, 1.0, parallel);
+    zero.set_prior_until(0.0);
+    FieldEval e0, ew;
+    zero.evaluate(x, 0.0, cond, true, e0);
+    with.evaluate(x, 0.0, cond, true, ew);
+    EXPECT_EQ(e0.v, ew.v);
+    EXPECT_NE(sample_flow(interval, x, cond, 4).samples, sample_flow(with, x, cond, 4).samples);
+  }
+  ComposedField c(left, right, prior);
+  for (double bad : {-0.1, 1.5, std::nan("")}) {
+    try {
+      c.set_prior_until(bad);
+      ADD_FAILURE() << bad;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_EQ(std::string(e.what()).rfind("prior_until:", 0), 0u) << e.what();
+    }
+  }
+}
+
 TEST(ComposedFieldParallel, BitIdenticalToSequential) {
   auto left = std::make_shared<FlowPolicy>(small_net(10, 6, 1));
   auto right = std::make_shared<DiffusionPolicy>(small_net(10, 5, 2), DiffusionSchedule(100));

@@ -165,9 +165,16 @@ def test_graph_of_a_study_and_dry_run(tmp_path, synthetic, capsys):
     assert ev.cost_s == pytest.approx(c["unit_overhead_s"] + c["eval_episode_s"] * c["adaptive_factor"] * 3)
     assert p["estimate_s"] == max(p["work_s"] / 2, p["critical_path_s"]) and p["work_s"] == g.total_cost_s()
     # A finished cell is not listed any more (the cache is the source of truth).
-    B.LocalStore(cfg.out).write_bytes(E.eval_key(0, 2, "independent", "synthetic_bimanual_pick"), b"{}")
+    sig = E.eval_signature(cfg, "independent", "synthetic_bimanual_pick")
+    B.LocalStore(cfg.out).write_bytes(E.eval_key(0, 2, "independent", "synthetic_bimanual_pick"),
+                                      json.dumps({"signature": sig}).encode())
     again = E.plan(cfg, slots=2)
     assert len(again["units"]) == 15 and again["cached"] == 1
+    # ... but not for other method options or evaluation seeds: that record is evaluated again.
+    for other in (_cfg(tmp_path, "out", seeds=[0, 1], ee_weight=0.0), _cfg(tmp_path, "out", seeds=[0, 1], episodes=5),
+                  _cfg(tmp_path, "out", seeds=[0, 1], eval_seed=7)):
+        assert E.eval_signature(other, "independent", "synthetic_bimanual_pick") != sig
+        assert E.plan(other, slots=2)["cached"] == 0
     assert E.main(["--tasks", "synthetic_bimanual_pick", "--unimanual-tasks", "synthetic_pick", "--demos", "2,4",
                    "--seeds", "2", "--episodes", "3", "--methods", "independent,full_alg1", "--out", cfg.out,
                    "--cache", cfg.cache, "--dry-run", "--workers", "2"]) == 0
@@ -176,9 +183,11 @@ def test_graph_of_a_study_and_dry_run(tmp_path, synthetic, capsys):
     assert "15 of 16 units to run (1 cached)" in out and "on P = 2 slots" in out
     assert not (tmp_path / "out" / "stage1").exists()     # a dry run runs nothing
     # A store plug-in decides what counts as done.
-    MemoryStore.data = {E.eval_key(s, n, m, "synthetic_bimanual_pick"): b'{"episodes": 3}' for s in (0, 1)
-                        for n in (2, 4) for m in ("independent", "full_alg1")}
-    plugged = E.plan(_cfg(tmp_path, "out", seeds=[0, 1], store="test_backends:MemoryStore"))
+    pcfg = _cfg(tmp_path, "out", seeds=[0, 1], store="test_backends:MemoryStore")
+    MemoryStore.data = {E.eval_key(s, n, m, "synthetic_bimanual_pick"): json.dumps(
+        {"episodes": 3, "signature": E.eval_signature(pcfg, m, "synthetic_bimanual_pick")}).encode()
+        for s in (0, 1) for n in (2, 4) for m in ("independent", "full_alg1")}
+    plugged = E.plan(pcfg)
     assert {u["phase"] for u in plugged["units"]} == {"collect", "stage1", "stage2"} and plugged["cached"] == 8
     with pytest.raises(ValueError, match="store"):
         _cfg(tmp_path, "x", store="test_backends:nothing")

@@ -167,6 +167,27 @@ def test_composed_policies_in_every_sampler():
     np.testing.assert_allclose(a, b, atol=1e-4)
 
 
+def test_prior_interval_uses_the_prior_up_to_prior_until_only():
+    spec = lambda d, c: nn.make_denoiser_spec(d, cond_dim=c, hidden=32, depth=2)  # noqa: E731
+    left = D.FlowPolicy(nn.Network(spec(10, 8), nn.init_weights(spec(10, 8), 1)))
+    right = D.FlowPolicy(nn.Network(spec(10, 8), nn.init_weights(spec(10, 8), 2)))
+    prior = D.FlowPolicy(nn.Network(spec(20, 0), nn.init_weights(spec(20, 0), 3)))
+    with_prior, without = ComposedField(left, right, prior), ComposedField(left, right)
+    c = ComposedField(left, right, prior, prior_until=0.4)
+    assert with_prior.prior_until == 1.0 and c.prior_until == 0.4
+    x, cond = D.standard_normal(2, 20, seed=5), np.linspace(-1, 1, 16)[None].repeat(2, 0)
+    for s in (0.0, 0.4, 0.41, 0.8):
+        ref = with_prior if s <= 0.4 else without
+        np.testing.assert_array_equal(c.evaluate(x, s, cond, True)[2], ref.evaluate(x, s, cond, True)[2])
+    c.prior_until = 1.0
+    np.testing.assert_array_equal(c.evaluate(x, 0.8, cond, True)[2], with_prior.evaluate(x, 0.8, cond, True)[2])
+    for bad in (-0.5, 1.01, float("nan")):
+        with pytest.raises(ValueError, match="^prior_until"):
+            ComposedField(left, right, prior, prior_until=bad)
+        with pytest.raises(ValueError, match="^prior_until"):
+            c.prior_until = bad
+
+
 def test_python_arm_exception_propagates_through_composition():
     class Broken(PyEpsArm):
         def evaluate(self, x, s, cond, use_condition):

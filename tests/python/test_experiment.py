@@ -203,7 +203,7 @@ def test_sandbox_coordination_and_hand_clearance_guidance_defaults(tmp_path):
     ms._get = lambda key, build: calls.append(key)          # record the cache keys, build nothing
     ms.guided(TEMPORAL_TERMS, True, 0.03, EE_WEIGHT)
     ms.guided(gamma_max=0.03, ee_weight=EE_WEIGHT)
-    assert calls[0][-1] is None and calls[1][-1] == EE_WEIGHT   # no ee term, no ee weight
+    assert calls[0][4] is None and calls[1][4] == EE_WEIGHT   # no ee term, no ee weight
     cfg = ExperimentConfig(bimanual_tasks=["coordinated_push_box"], ee_weight=0.0)
     assert cfg.method_options().ee_weight == 0.0
     assert ExperimentConfig(bimanual_tasks=["coordinated_push_box"]).method_options().ee_weight == EE_WEIGHT

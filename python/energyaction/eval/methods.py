@@ -54,6 +54,10 @@ EE_WEIGHT = 1000.0
 #: steps and the quantile of the calibration energies used as tau_low. K_MIN 1 and the calibrated
 #: quantile (None) are the paper's algorithms.
 ALG_K_MIN = 1
+
+#: Largest s at which the composed methods use the bimanual prior (ComposedField.prior_until;
+#: 1.0 = at every s, the paper's composition). See docs/results/README.md, "Prior interval".
+PRIOR_UNTIL = 1.0
 ALG_TAU_LOW_QUANTILE: Optional[float] = None
 
 
@@ -80,6 +84,8 @@ class MethodOptions:
     #: ones the thresholds were calibrated at, calibration.json's q_low / q_high).
     tau_low_quantile: Optional[float] = ALG_TAU_LOW_QUANTILE
     tau_high_quantile: Optional[float] = None
+    #: Composed methods: the bimanual prior is used for s <= prior_until (1: at every s, the paper's).
+    prior_until: float = PRIOR_UNTIL
 
     def __post_init__(self):
         if self.steps is not None and int(self.steps) < 1:
@@ -90,6 +96,8 @@ class MethodOptions:
             raise ValueError(f"k_max: expected >= 1, got {self.k_max}")
         if not 1 <= int(self.k_min) <= int(self.k_max):
             raise ValueError(f"k_min: expected 1 <= k_min <= k_max ({self.k_max}), got {self.k_min}")
+        if not 0.0 <= float(self.prior_until) <= 1.0:
+            raise ValueError(f"prior_until: expected a value in [0, 1], got {self.prior_until}")
         for name in ("tau_low_quantile", "tau_high_quantile"):
             q = getattr(self, name)
             if q is not None and not 0.0 <= float(q) <= 1.0:
@@ -151,7 +159,8 @@ class EnergyAwareActor:
         if self.tau_high < self.tau_low:
             raise ValueError(f"tau_high_quantile: gives tau_high {self.tau_high} below tau_low {self.tau_low}")
         self.k_max, self.k_min = int(o.k_max), int(o.k_min)
-        self.field = self.models.guided(learned=o.learned_weights, gamma_max=o.gamma_max, ee_weight=o.ee_weight)
+        self.field = self.models.guided(learned=o.learned_weights, gamma_max=o.gamma_max, ee_weight=o.ee_weight,
+                                        prior_until=o.prior_until)
         self.energy = self.models.total_energy(learned=o.learned_weights)
 
     def act(self, obs: Mapping[str, np.ndarray], seed: int) -> Decision:
@@ -230,11 +239,12 @@ def build_actor(method: str, models: ModelSet, options: MethodOptions = MethodOp
         sched = models.joint.policy.config.schedule() if name != "flow" else None
         return FieldActor(models.field("joint"), models.joint_cond, name, k, sched)
     if method in ("independent", "ecompose"):
-        return FieldActor(models.composed(with_prior=method == "ecompose"), models.composed_cond, sampler, steps,
-                          schedule)
+        return FieldActor(models.composed(with_prior=method == "ecompose", prior_until=options.prior_until),
+                          models.composed_cond, sampler, steps, schedule)
     terms = {"ecompose_temporal": TEMPORAL_TERMS, "ecompose_spatial": SPATIAL_TERMS}.get(method, ALL_TERMS)
     if method in ("ecompose_temporal", "ecompose_spatial", "full") or _SWAP.match(method):
-        return FieldActor(models.guided(terms, options.learned_weights, options.gamma_max, options.ee_weight),
+        return FieldActor(models.guided(terms, options.learned_weights, options.gamma_max, options.ee_weight,
+                                        options.prior_until),
                           models.guided_cond,
                           sampler, steps, schedule)
     if method == "full_alg1":

@@ -213,11 +213,13 @@ class ModelSet:
             raise ValueError(f"{which}: not trained in {self.folder}")
         return self._get(("field", which), tp.export)
 
-    def composed(self, with_prior: bool = True):
+    def composed(self, with_prior: bool = True, prior_until: float = 1.0):
+        """ComposedField of the two arms, with the bimanual prior for s <= ``prior_until``."""
         from ..compose import ComposedField
-        return self._get(("composed", with_prior), lambda: ComposedField(
+        prior_until = float(prior_until) if with_prior else 1.0
+        return self._get(("composed", with_prior, prior_until), lambda: ComposedField(
             self.field("left"), self.field("right"), self.field("prior") if with_prior else None,
-            parallel=COMPOSE_PARALLEL))
+            parallel=COMPOSE_PARALLEL, prior_until=prior_until))
 
     def weight_network(self, terms: Sequence[int] = ALL_TERMS, learned: bool = True):
         """C++ weight network over ``terms`` (learned MLP when trained, else uniform)."""
@@ -231,13 +233,16 @@ class ModelSet:
                                                      **self.coordination_overrides))
 
     def guided(self, terms: Sequence[int] = ALL_TERMS, learned: bool = True, gamma_max: Optional[float] = None,
-               ee_weight: Optional[float] = None):
+               ee_weight: Optional[float] = None, prior_until: float = 1.0):
         """Guided field over the coordination ``terms``; ``ee_weight`` (fixed guidance weight of the ee
-        term) applies only when ``ee`` is one of ``terms`` (the temporal-only ablation has none)."""
+        term) applies only when ``ee`` is one of ``terms`` (the temporal-only ablation has none);
+        ``prior_until``: see :meth:`composed`."""
         if _ee_term() not in tuple(terms):
             ee_weight = None
-        return self._get(("guided", tuple(terms), learned, gamma_max, ee_weight), lambda: _energy().GuidedField(
-            self.composed(True), self.coordination(terms, learned), gamma=gamma_schedule(gamma_max, ee_weight)))
+        key = ("guided", tuple(terms), learned, gamma_max, ee_weight, float(prior_until))
+        return self._get(key, lambda: _energy().GuidedField(
+            self.composed(True, prior_until), self.coordination(terms, learned),
+            gamma=gamma_schedule(gamma_max, ee_weight)))
 
     def compositional(self):
         return self._get("comp", lambda: _energy().CompositionalEnergy(self.field("left"), self.field("right")))
