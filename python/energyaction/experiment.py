@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
+from .defaults import FLOW_STEPS, GAMMA_MAX
 
 #: Every method the evaluation knows (see energyaction.eval.methods).
 ALL_METHODS = ("joint", "independent", "ecompose", "ecompose_temporal", "ecompose_spatial", "full", "full_alg1",
@@ -89,11 +90,11 @@ class ExperimentConfig:
     progress: bool = True
     max_keyposes: Optional[int] = None
     steps: Optional[int] = None          # fixed-step sampling steps (None: eval.methods.FLOW_STEPS / kind default)
-    gamma_max: Optional[float] = 0.03    # peak coordination guidance (eval.methods.MethodOptions)
-    k_max: int = 50                      # step cap of Algorithms 1-2 (eval.methods.FLOW_STEPS)
-    k_min: Optional[int] = None          # fewest steps of Algorithms 1-2 (None: eval.methods.ALG_K_MIN)
-    prior_until: Optional[float] = None  # prior interval of the composed methods (None: eval.methods.PRIOR_UNTIL)
-    ee_weight: Optional[float] = None    # fixed guidance weight of the ee term (None: eval.methods.EE_WEIGHT)
+    gamma_max: Optional[float] = GAMMA_MAX  # peak coordination guidance (energyaction.defaults)
+    k_max: int = FLOW_STEPS["composed"]  # step cap of Algorithms 1-2 (energyaction.defaults)
+    k_min: Optional[int] = None          # fewest steps of Algorithms 1-2 (None: energyaction.defaults.ALG_K_MIN)
+    prior_until: Optional[float] = None  # prior interval of the composed methods (None: energyaction.defaults.PRIOR_UNTIL)
+    ee_weight: Optional[float] = None    # fixed guidance weight of the ee term (None: energyaction.defaults.EE_WEIGHT)
     #: "module" or "module:function" imported (and called) first in every process, e.g. to
     #: register user-defined tasks ("energyaction.train.synthetic:register_synthetic_tasks").
     setup: List[str] = field(default_factory=list)
@@ -619,11 +620,11 @@ def add_arguments(p: argparse.ArgumentParser, defaults: Optional[ExperimentConfi
     p.add_argument("--steps", type=int, default=d["steps"], help="fixed-step sampling steps (default: flow 20 joint/independent, 50 composed)")
     p.add_argument("--gamma-max", type=float, default=d["gamma_max"], help=f"peak guidance (default {d['gamma_max']})")
     p.add_argument("--k-max", type=int, default=d["k_max"], help=f"step cap of Alg. 1/2 (default {d['k_max']})")
-    p.add_argument("--k-min", type=int, default=d["k_min"], help="fewest steps of Alg. 1/2 (default: eval.methods.ALG_K_MIN)")
+    p.add_argument("--k-min", type=int, default=d["k_min"], help="fewest steps of Alg. 1/2 (default: energyaction.defaults.ALG_K_MIN)")
     p.add_argument("--prior-until", type=float, default=d["prior_until"],
-                   help="the composed methods use the bimanual prior for s <= this (default: eval.methods.PRIOR_UNTIL)")
+                   help="the composed methods use the bimanual prior for s <= this (default: energyaction.defaults.PRIOR_UNTIL)")
     p.add_argument("--ee-weight", type=float, default=d["ee_weight"],
-                   help="fixed guidance weight of the hand-clearance term E_ee (default: eval.methods.EE_WEIGHT)")
+                   help="fixed guidance weight of the hand-clearance term E_ee (default: energyaction.defaults.EE_WEIGHT)")
     p.add_argument("--device", default=d["device"], help="auto (CUDA when available, else CPU) | cpu | cuda")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("--setup", type=_str_list, default=d["setup"],

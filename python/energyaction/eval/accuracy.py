@@ -16,6 +16,7 @@ import sys
 from typing import Dict, List, Optional, Sequence
 
 import numpy as np
+from ..defaults import GAMMA_MAX
 
 #: (sampler, steps) pairs measured by default; midpoint costs 2 field evaluations per step.
 DEFAULT_GRID = (("flow", 5), ("flow", 10), ("flow", 20), ("flow", 50), ("midpoint", 3), ("midpoint", 5),
@@ -36,7 +37,7 @@ def _field_and_cond(models, method: str, gamma_max: Optional[float]):
 
 def sampler_accuracy(models, samples: Dict[str, np.ndarray], methods: Sequence[str] = METHODS,
                      grid: Sequence = DEFAULT_GRID, noise_seeds: Sequence[int] = (0, 1),
-                     gamma_max: Optional[float] = 0.03) -> List[Dict]:
+                     gamma_max: Optional[float] = GAMMA_MAX) -> List[Dict]:
     """Rows ``{method, sampler, steps, evaluations, pos_err_cm, int_err_cm}`` (medians over held-out
     rows, both arms, every noise seed)."""
     from .. import denoise
@@ -91,7 +92,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p.add_argument("--demos", required=True, help="comma-separated bimanual demo files")
     p.add_argument("--skip", type=int, required=True, help="demos per task the models were trained on")
     p.add_argument("--methods", default=",".join(METHODS))
-    p.add_argument("--gamma-max", type=float, default=0.03)
+    p.add_argument("--gamma-max", type=float, default=GAMMA_MAX)
     p.add_argument("--out", default=None, help="write rows as JSON here (and a .md beside it)")
     a = p.parse_args(argv)
     from .models import ModelSet

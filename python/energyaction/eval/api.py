@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 from typing import Dict, Mapping, Optional, Sequence
+from ..defaults import GAMMA_MAX
 
 STAGE2_SUMMARY = "stage2.json"
 
@@ -50,7 +51,7 @@ def seed_label(models_dir, seed: Optional[int] = None) -> int:
 
 
 def evaluate(models_dir, methods: Sequence[str], tasks: Sequence[str], episodes: int = 25, *, kind: str = "flow",
-             eval_seed: int = 1_000_003, steps: Optional[int] = None, gamma_max: Optional[float] = 0.03,
+             eval_seed: int = 1_000_003, steps: Optional[int] = None, gamma_max: Optional[float] = GAMMA_MAX,
              k_max: Optional[int] = None, learned_weights: bool = True, ee_weight: Optional[float] = None,
              coordination: Optional[Mapping[str, float]] = None, max_keyposes: Optional[int] = None,
              demos: Optional[int] = None, seed: Optional[int] = None, out=None, progress: bool = False,

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 from .methods import FLOW_STEPS
+from ..defaults import GAMMA_MAX
 
 
 def _list(text: str):
@@ -38,7 +39,7 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--max-keyposes", type=int, default=None, help="episode horizon (default: the task's)")
     p.add_argument("--steps", type=int, default=None,
                    help="fixed-step sampling steps (default: flow 20 joint/independent, 50 composed; else kind's)")
-    p.add_argument("--gamma-max", type=float, default=0.03, help="peak coordination guidance (default 0.03)")
+    p.add_argument("--gamma-max", type=float, default=GAMMA_MAX, help=f"peak coordination guidance (default {GAMMA_MAX})")
     p.add_argument("--k-max", type=int, default=FLOW_STEPS["composed"],
                    help=f"step cap of Algorithms 1-2 (default {FLOW_STEPS['composed']})")
     p.add_argument("--ee-weight", type=float, default=None,

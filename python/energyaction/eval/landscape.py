@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Optional, Tuple
 
 import numpy as np
+from ..defaults import GAMMA_MAX
 
 
 @dataclass
@@ -34,7 +35,7 @@ class LandscapeResult:
 
 def decision_landscape(models_dir, task: str, seed: int, path, kind: str = "flow", half_width: float = 0.15,
                        resolution: int = 61, axes: Tuple[str, str] = ("left.x", "left.y"),
-                       gamma_max: Optional[float] = 0.03, method: str = "full",
+                       gamma_max: Optional[float] = GAMMA_MAX, method: str = "full",
                        steps: Optional[int] = None) -> Path:
     """Write a 1×3 PNG (E_total, E_comp, E_coord) to ``path``; returns the path (see
     :func:`decision_landscape_result` for the arguments and the workspace report)."""
@@ -45,7 +46,7 @@ def decision_landscape(models_dir, task: str, seed: int, path, kind: str = "flow
 
 def decision_landscape_result(models_dir, task: str, seed: int, path, kind: str = "flow", half_width: float = 0.15,
                               resolution: int = 61, axes: Tuple[str, str] = ("left.x", "left.y"),
-                              gamma_max: Optional[float] = 0.03, method: str = "full",
+                              gamma_max: Optional[float] = GAMMA_MAX, method: str = "full",
                               steps: Optional[int] = None) -> LandscapeResult:
     """Landscape of ``method``'s first decision (``full``, ``ecompose_temporal``,
     ``ecompose_spatial`` or a kind swap ``full[L+R]``; ``kind``: both arms' kind of the methods

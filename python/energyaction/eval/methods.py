@@ -10,8 +10,8 @@ ecompose             composition with the bimanual prior (docs/design.md §3), n
 ecompose_temporal    + coordination guidance with the temporal terms only (vel, acc, jerk, sync)
 ecompose_spatial     + coordination guidance with the spatial terms only (ee, joint)
 full                 + all six terms, learned adaptive weights, fixed steps
-full_alg1            full, Algorithm 1 (steps from the initial energy, K_max = 5)
-full_alg2            full, Algorithm 2 (early stop, K_max = 5)
+full_alg1            full, Algorithm 1 (steps from the initial energy, K_min = 30, K_max = 50)
+full_alg2            full, Algorithm 2 (early stop, no stop before K_min = 30, K_max = 50)
 full[L+R]            full with arm kinds L and R (paper Table 4; e.g. full[ddpm+flow])
 ===================  ==========================================================================
 
@@ -43,29 +43,19 @@ from .rollout import Decision
 
 _SWAP = re.compile(r"^full\[(flow|ddpm|ddim)\+(flow|ddpm|ddim)\]$")
 
-#: Flow-Euler steps of the fixed-step methods when the arms are flow policies (see the module doc).
-FLOW_STEPS = {"joint": 20, "independent": 20, "composed": 50}
-
-#: Fixed guidance weight of the ``ee`` (hand-clearance) term, beside its learned one
-#: (GammaSchedule.fixed_weights); 0 is the paper's guidance.
-EE_WEIGHT = 1000.0
-
-#: Algorithms 1-2 in the sandbox (docs/results/README.md, "Energy-aware denoising"): the fewest
-#: steps and the quantile of the calibration energies used as tau_low. K_MIN 1 and the calibrated
-#: quantile (None) are the paper's algorithms.
-ALG_K_MIN = 1
-
-#: Largest s at which the composed methods use the bimanual prior (ComposedField.prior_until;
-#: 1.0 = at every s, the paper's composition). See docs/results/README.md, "Prior interval".
-PRIOR_UNTIL = 1.0
-ALG_TAU_LOW_QUANTILE: Optional[float] = None
+#: Defaults of the evaluated methods (one home: energyaction.defaults, where each is explained):
+#: FLOW_STEPS (flow-Euler steps of the fixed-step methods), EE_WEIGHT (fixed guidance weight of the
+#: hand-clearance term; 0 is the paper's guidance), ALG_K_MIN / ALG_TAU_LOW_QUANTILE (Algorithms
+#: 1-2: with K_MIN 1, the paper's, Algorithm 1 lost 28 points on the tuning seeds, 49.3 vs 77.3 %
+#: at 50 fixed steps; with 30 none, 77.3 % at 36.7 steps on average), PRIOR_UNTIL (prior interval).
+from ..defaults import ALG_K_MIN, ALG_TAU_LOW_QUANTILE, EE_WEIGHT, FLOW_STEPS, GAMMA_MAX, PRIOR_UNTIL  # noqa: E402,F401
 
 
 @dataclass(frozen=True)
 class MethodOptions:
     """Knobs shared by the methods. steps: sampling steps of the fixed-step methods (None: the
-    arm kinds' default); gamma_max: peak guidance strength of gamma(s) (None: the energy module's
-    provisional 1.0); k_max: step cap of Algorithms 1-2; learned_weights: trained coordination
+    arm kinds' default); gamma_max: peak guidance strength of gamma(s) (None: GammaSchedule's
+    default 1.0); k_max: step cap of Algorithms 1-2; learned_weights: trained coordination
     weights (False: uniform 1/6).
 
     Default gamma_max = 0.03, chosen by measured ablation (flow arms, 20 demos, 3 bimanual
@@ -74,7 +64,7 @@ class MethodOptions:
     gamma_max = 1.0 took coordinated_lift_ball from 50% to 0% success."""
 
     steps: Optional[int] = None
-    gamma_max: Optional[float] = 0.03
+    gamma_max: Optional[float] = GAMMA_MAX
     k_max: int = FLOW_STEPS["composed"]
     learned_weights: bool = True
     ee_weight: float = EE_WEIGHT

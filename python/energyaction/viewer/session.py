@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
+from ..defaults import GAMMA_MAX
 
 __all__ = ["EpisodeSession", "DecisionSettings", "DecisionView", "METHODS", "SAMPLERS", "KINDS", "untrained_models"]
 
@@ -46,7 +47,7 @@ class DecisionSettings:
     method: str = "full"
     w_left: float = 1.0
     w_right: float = 1.0
-    gamma: float = 0.03
+    gamma: float = GAMMA_MAX
     ee_weight: Optional[float] = None
     steps: Optional[int] = None
     sampler: Optional[str] = None
