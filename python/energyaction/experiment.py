@@ -268,12 +268,26 @@ def run_stage1(cfg: ExperimentConfig, seed: int, kind: str, demo_files: Sequence
             "final_loss": tp.result.final_loss, "rows": int(len(samples["target"]))}
 
 
+def stage2_done(cfg: ExperimentConfig, seed: int, n: int) -> bool:
+    """The stage-2 folder is complete for ``cfg``: its summary exists and, when a method needs the
+    Algorithm 1-2 thresholds, so do they (a folder trained for other methods only lacks them; the
+    next run adds them, reusing every trained model)."""
+    out = stage2_dir(cfg, seed, n)
+    if not (out / "stage2.json").exists():
+        return False
+    if not cfg.stage2(seed).calibrate:
+        return True
+    from .data import read_json
+    calib = out / "calibration.json"
+    return calib.exists() and "tau_low" in read_json(calib)
+
+
 def run_stage2_cell(cfg: ExperimentConfig, seed: int, n: int, demo_files: Sequence[str]) -> Dict:
     from .train.data import first_demos_per_task, load_samples
     from .train.stages import load_policy
     from .train.transfer import run_stage2
     out = stage2_dir(cfg, seed, n)
-    if (out / "stage2.json").exists():
+    if stage2_done(cfg, seed, n):
         from .data import read_json
         return {"seed": seed, "demos": n, "cached": True, **read_json(out / "stage2.json")}
     t0 = time.perf_counter()
@@ -492,7 +506,7 @@ def _cached_units(cfg: ExperimentConfig, graph) -> Dict[str, object]:
             if checkpoint_done(stage1_path(cfg, u.args[1], u.args[2]), cfg.pretrain_steps):
                 done[u.key] = {"seed": u.args[1], "kind": u.args[2], "cached": True}
         elif u.phase == "stage2":
-            if (stage2_dir(cfg, u.args[1], u.args[2]) / "stage2.json").exists():
+            if stage2_done(cfg, u.args[1], u.args[2]):
                 done[u.key] = run_stage2_cell(cfg, u.args[1], u.args[2], [])
         elif u.phase == "eval":
             rec = _read_eval_record(store, u.key, eval_signature(cfg, u.args[3], u.args[4]))

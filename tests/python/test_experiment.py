@@ -293,3 +293,22 @@ def test_accuracy_and_sweep_tools(study, tmp_path):
                           "--out", str(out)]) == 0
     assert json.loads(out.read_text())[0]["method"] == "joint" and out.with_suffix(".md").exists()
     assert accuracy.main(["--models", str(tmp_path / "missing"), "--demos", demo, "--skip", "5"]) == 2
+
+
+def test_stage2_done_requires_the_thresholds_when_a_method_needs_them(tmp_path):
+    """A stage-2 folder trained for methods without Algorithms 1-2 has no thresholds; a later run
+    with full_alg1 must not take it as done (it used to fail at evaluation: 'no calibrated thresholds')."""
+    import json as _json
+    from dataclasses import replace as _replace
+    from energyaction import experiment as E
+    plain = ExperimentConfig(out=str(tmp_path / "out"), bimanual_tasks=["coordinated_push_box"], methods=["independent"])
+    folder = E.stage2_dir(plain, 0, 5)
+    assert not E.stage2_done(plain, 0, 5)
+    folder.mkdir(parents=True)
+    (folder / "stage2.json").write_text("{}")
+    (folder / "calibration.json").write_text(_json.dumps({"weights": {}}))
+    assert E.stage2_done(plain, 0, 5)
+    adaptive = _replace(plain, methods=["independent", "full_alg1"])
+    assert not E.stage2_done(adaptive, 0, 5)
+    (folder / "calibration.json").write_text(_json.dumps({"weights": {}, "tau_low": 1.0, "tau_high": 2.0}))
+    assert E.stage2_done(adaptive, 0, 5)

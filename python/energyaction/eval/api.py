@@ -53,6 +53,7 @@ def seed_label(models_dir, seed: Optional[int] = None) -> int:
 def evaluate(models_dir, methods: Sequence[str], tasks: Sequence[str], episodes: int = 25, *, kind: str = "flow",
              eval_seed: int = 1_000_003, steps: Optional[int] = None, gamma_max: Optional[float] = GAMMA_MAX,
              k_max: Optional[int] = None, learned_weights: bool = True, ee_weight: Optional[float] = None,
+             k_min: Optional[int] = None, prior_until: Optional[float] = None,
              coordination: Optional[Mapping[str, float]] = None, max_keyposes: Optional[int] = None,
              demos: Optional[int] = None, seed: Optional[int] = None, out=None, progress: bool = False,
              title: str = "energyaction eval") -> Dict:
@@ -80,7 +81,8 @@ def evaluate(models_dir, methods: Sequence[str], tasks: Sequence[str], episodes:
     labels = {t: demos_label(models_dir, t, demos) for t in tasks}
     train_seed = seed_label(models_dir, seed)
     options = MethodOptions(steps=steps, gamma_max=gamma_max, k_max=FLOW_STEPS["composed"] if k_max is None else k_max,
-                            learned_weights=learned_weights, **({} if ee_weight is None else {"ee_weight": ee_weight}))
+                            learned_weights=learned_weights, **{k: v for k, v in (
+                                ("ee_weight", ee_weight), ("k_min", k_min), ("prior_until", prior_until)) if v is not None})
     coordination = dict(coordination or {})
     records = []
     for method in methods:

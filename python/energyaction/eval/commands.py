@@ -42,8 +42,12 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--gamma-max", type=float, default=GAMMA_MAX, help=f"peak coordination guidance (default {GAMMA_MAX})")
     p.add_argument("--k-max", type=int, default=FLOW_STEPS["composed"],
                    help=f"step cap of Algorithms 1-2 (default {FLOW_STEPS['composed']})")
+    p.add_argument("--k-min", type=int, default=None,
+                   help="fewest steps of Algorithms 1-2 (default: energyaction.defaults.ALG_K_MIN; 1 is the paper's)")
+    p.add_argument("--prior-until", type=float, default=None,
+                   help="composed methods use the bimanual prior for s <= this (default: energyaction.defaults.PRIOR_UNTIL)")
     p.add_argument("--ee-weight", type=float, default=None,
-                   help="fixed guidance weight of the hand-clearance term E_ee (default: eval.methods.EE_WEIGHT)")
+                   help="fixed guidance weight of the hand-clearance term E_ee (default: energyaction.defaults.EE_WEIGHT)")
     p.add_argument("--d-ee", type=float, default=None,
                    help="end-effector safety distance of E_ee, m (default: energy module's, 0.15)")
     p.add_argument("--d-joint", type=float, default=None,
@@ -63,6 +67,7 @@ def run(args: argparse.Namespace) -> int:
     summary = evaluate(args.models, list(dict.fromkeys(args.methods)), args.tasks, args.episodes, kind=args.kind,
                        eval_seed=args.eval_seed, steps=args.steps, gamma_max=args.gamma_max, k_max=args.k_max,
                        learned_weights=not args.uniform_weights, coordination=coordination, ee_weight=args.ee_weight,
+                       k_min=args.k_min, prior_until=args.prior_until,
                        max_keyposes=args.max_keyposes, demos=args.demos, seed=args.seed, out=out,
                        progress=not args.no_progress)
     print(summary["markdown"])
