@@ -269,17 +269,24 @@ def run_stage1(cfg: ExperimentConfig, seed: int, kind: str, demo_files: Sequence
 
 
 def stage2_done(cfg: ExperimentConfig, seed: int, n: int) -> bool:
-    """The stage-2 folder is complete for ``cfg``: its summary exists and, when a method needs the
-    Algorithm 1-2 thresholds, so do they (a folder trained for other methods only lacks them; the
-    next run adds them, reusing every trained model)."""
+    """The stage-2 folder holds everything ``cfg``'s methods need: its summary, the joint policy
+    when ``joint`` is evaluated, the coordination weights when a guided method is, the Algorithm
+    1-2 thresholds when one of those is. A folder trained for other methods lacks some of them;
+    the next run adds them, reusing every trained model (before, a guided method evaluated on such a
+    folder silently ran with uniform coordination weights)."""
     out = stage2_dir(cfg, seed, n)
     if not (out / "stage2.json").exists():
         return False
-    if not cfg.stage2(seed).calibrate:
+    need = cfg.stage2(seed)
+    if need.joint and not (out / "joint.pt").exists():
+        return False
+    if not (need.coordination or need.calibrate):
         return True
     from .data import read_json
-    calib = out / "calibration.json"
-    return calib.exists() and "tau_low" in read_json(calib)
+    calib = read_json(out / "calibration.json") if (out / "calibration.json").exists() else {}
+    if need.coordination and not ((out / "coord_weights.pt").exists() and "weights" in calib):
+        return False
+    return not need.calibrate or "tau_low" in calib
 
 
 def run_stage2_cell(cfg: ExperimentConfig, seed: int, n: int, demo_files: Sequence[str]) -> Dict:

@@ -295,9 +295,10 @@ def test_accuracy_and_sweep_tools(study, tmp_path):
     assert accuracy.main(["--models", str(tmp_path / "missing"), "--demos", demo, "--skip", "5"]) == 2
 
 
-def test_stage2_done_requires_the_thresholds_when_a_method_needs_them(tmp_path):
-    """A stage-2 folder trained for methods without Algorithms 1-2 has no thresholds; a later run
-    with full_alg1 must not take it as done (it used to fail at evaluation: 'no calibrated thresholds')."""
+def test_stage2_done_requires_what_the_methods_need(tmp_path):
+    """A stage-2 folder trained for other methods lacks the joint policy, the coordination weights or
+    the Algorithm 1-2 thresholds; a later run that needs them must not take it as done (a guided
+    method used to run silently with uniform weights there, and full_alg1 failed)."""
     import json as _json
     from dataclasses import replace as _replace
     from energyaction import experiment as E
@@ -306,8 +307,17 @@ def test_stage2_done_requires_the_thresholds_when_a_method_needs_them(tmp_path):
     assert not E.stage2_done(plain, 0, 5)
     folder.mkdir(parents=True)
     (folder / "stage2.json").write_text("{}")
-    (folder / "calibration.json").write_text(_json.dumps({"weights": {}}))
     assert E.stage2_done(plain, 0, 5)
+    with_joint = _replace(plain, methods=["independent", "joint"])
+    assert not E.stage2_done(with_joint, 0, 5)
+    (folder / "joint.pt").write_bytes(b"x")
+    assert E.stage2_done(with_joint, 0, 5)
+    guided = _replace(plain, methods=["independent", "full"])
+    assert not E.stage2_done(guided, 0, 5)
+    (folder / "coord_weights.pt").write_bytes(b"x")
+    assert not E.stage2_done(guided, 0, 5)          # weights file without its metrics
+    (folder / "calibration.json").write_text(_json.dumps({"weights": {}}))
+    assert E.stage2_done(guided, 0, 5)
     adaptive = _replace(plain, methods=["independent", "full_alg1"])
     assert not E.stage2_done(adaptive, 0, 5)
     (folder / "calibration.json").write_text(_json.dumps({"weights": {}, "tau_low": 1.0, "tau_high": 2.0}))
