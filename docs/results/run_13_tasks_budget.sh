@@ -3,10 +3,11 @@
 # every stage-2 budget multiplied (default 3x: fine-tuning 1800, prior 2400, joint 4500 steps), one
 # training seed (a probe, not a ranking), the same evaluation seeds; stage 1 reused from the 3-task
 # study. Compare with the seed-0 records of docs/results/study_13_tasks/results.json.
+# TASKS=a,b,c OUT=... probes other tasks (the 3-task probe: docs/results/README.md).
 set -euo pipefail
 OUT=${OUT:-runs/study13_budget}
 X=${X:-3}
-TASKS=$(python3 -c "from energyaction import tasks; print(','.join(tasks.names('bimanual')))")
+TASKS=${TASKS:-$(python3 -c "from energyaction import tasks; print(','.join(tasks.names('bimanual')))")}
 if [ -e runs/study3/stage1/seed0 ] && [ ! -e "$OUT/stage1" ]; then
   mkdir -p "$OUT" && cp -r runs/study3/stage1 "$OUT/stage1"
 fi
