@@ -215,8 +215,10 @@ def test_energy_aware_floor_and_threshold_quantile_options(tmp_path):
     """Algorithms 1-2 take k_min and a tau_low quantile from the stored calibration quantiles."""
     from energyaction.eval import models as models_module
     from energyaction.eval.methods import ALG_K_MIN, MethodOptions
-    assert MethodOptions().k_min == ALG_K_MIN
-    assert ExperimentConfig(bimanual_tasks=["coordinated_push_box"], k_min=7).method_options().k_min == 7
+    assert MethodOptions().k_min is None and MethodOptions().effective_k_min == ALG_K_MIN == 30
+    assert MethodOptions(k_max=10).effective_k_min == 10          # the default floor is capped at k_max
+    assert MethodOptions(k_max=10, k_min=1).effective_k_min == 1
+    assert ExperimentConfig(bimanual_tasks=["coordinated_push_box"], k_min=7).method_options().effective_k_min == 7
     with pytest.raises(ValueError, match="^k_min"):
         MethodOptions(k_min=0)
     with pytest.raises(ValueError, match="^k_min"):

@@ -68,8 +68,9 @@ class MethodOptions:
     k_max: int = FLOW_STEPS["composed"]
     learned_weights: bool = True
     ee_weight: float = EE_WEIGHT
-    #: Algorithms 1-2: fewest steps (Alg. 1: the count below tau_low; Alg. 2: earliest stop).
-    k_min: int = ALG_K_MIN
+    #: Algorithms 1-2: fewest steps (Alg. 1: the count below tau_low; Alg. 2: earliest stop);
+    #: None: energyaction.defaults.ALG_K_MIN capped at k_max (see :attr:`effective_k_min`).
+    k_min: Optional[int] = None
     #: Algorithms 1-2: quantiles of the calibration energies used as tau_low / tau_high (None: the
     #: ones the thresholds were calibrated at, calibration.json's q_low / q_high).
     tau_low_quantile: Optional[float] = ALG_TAU_LOW_QUANTILE
@@ -84,8 +85,8 @@ class MethodOptions:
             raise ValueError(f"gamma_max: expected >= 0 or None, got {self.gamma_max}")
         if int(self.k_max) < 1:
             raise ValueError(f"k_max: expected >= 1, got {self.k_max}")
-        if not 1 <= int(self.k_min) <= int(self.k_max):
-            raise ValueError(f"k_min: expected 1 <= k_min <= k_max ({self.k_max}), got {self.k_min}")
+        if self.k_min is not None and not 1 <= int(self.k_min) <= int(self.k_max):
+            raise ValueError(f"k_min: expected 1 <= k_min <= k_max ({self.k_max}) or None, got {self.k_min}")
         if not 0.0 <= float(self.prior_until) <= 1.0:
             raise ValueError(f"prior_until: expected a value in [0, 1], got {self.prior_until}")
         for name in ("tau_low_quantile", "tau_high_quantile"):
@@ -94,6 +95,11 @@ class MethodOptions:
                 raise ValueError(f"{name}: expected a quantile in [0, 1] or None, got {q}")
         if not (np.isfinite(float(self.ee_weight)) and float(self.ee_weight) >= 0):
             raise ValueError(f"ee_weight: expected a finite value >= 0, got {self.ee_weight}")
+
+    @property
+    def effective_k_min(self) -> int:
+        """The step floor Algorithms 1-2 use: ``k_min``, or ALG_K_MIN capped at ``k_max``."""
+        return int(self.k_min) if self.k_min is not None else min(int(ALG_K_MIN), int(self.k_max))
 
 
 def _binarize_grippers(action: np.ndarray) -> np.ndarray:
@@ -148,7 +154,7 @@ class EnergyAwareActor:
         self.tau_low, self.tau_high = self.models.thresholds(o.tau_low_quantile, o.tau_high_quantile)
         if self.tau_high < self.tau_low:
             raise ValueError(f"tau_high_quantile: gives tau_high {self.tau_high} below tau_low {self.tau_low}")
-        self.k_max, self.k_min = int(o.k_max), int(o.k_min)
+        self.k_max, self.k_min = int(o.k_max), o.effective_k_min
         self.field = self.models.guided(learned=o.learned_weights, gamma_max=o.gamma_max, ee_weight=o.ee_weight,
                                         prior_until=o.prior_until)
         self.energy = self.models.total_energy(learned=o.learned_weights)
