@@ -16,8 +16,7 @@ import sys
 from pathlib import Path
 from typing import Optional, Sequence
 
-from .methods import FLOW_STEPS
-from ..defaults import GAMMA_MAX
+from ..defaults import FLOW_STEPS, GAMMA_MAX
 
 
 def _list(text: str):
