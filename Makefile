@@ -32,8 +32,9 @@ pydeps:
 	@# Ray (the optional .[ray] extra, experiment --backend ray); its requirements do not include torch.
 	@$(PYTHON) -c "import ray" 2>/dev/null || $(PIP) install -q "ray>=2.9"
 
-# Headless browser for the viewer's page test (tests/python/test_viewer_browser.py).
-VIEWER_SYS_PKGS := chromium
+# Headless browser for the viewer's page test (tests/python/test_viewer_browser.py); gdb for the
+# hang watchdog's native stacks (tests/python/scripts/hang_watchdog.py).
+VIEWER_SYS_PKGS := chromium gdb
 sysdeps-viewer:
 	@missing=$$(for p in $(VIEWER_SYS_PKGS); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
 	if [ -n "$$missing" ]; then \

@@ -12,20 +12,30 @@ from pathlib import Path
 
 import pytest
 
-SCRIPT = Path(__file__).parent / "scripts" / "repro_episode.py"
+SCRIPTS = Path(__file__).parent / "scripts"
+SCRIPT = SCRIPTS / "repro_episode.py"
+sys.path.insert(0, str(SCRIPTS))
+from hang_watchdog import dump_stacks, summary  # noqa: E402
 
-
-#: Per process. One episode takes 2-3 s on an idle 2-core machine; the limit only catches a hang
-#: (CI machines can be shared: builds beside the tests made one run exceed 300 s).
-TIMEOUT_S = 1200
+#: Per process. One episode takes 2-3 s on an idle 2-core machine and about 25 s with builds beside
+#: it; the limit catches a hang, whose native stacks the failure then shows.
+TIMEOUT_S = 240
 
 
 def _run(pad: int, hash_seed: int) -> str:
     env = {**os.environ, "PYTHONHASHSEED": str(hash_seed)}
-    out = subprocess.run([sys.executable, str(SCRIPT), str(pad)], env=env, capture_output=True, text=True,
-                         timeout=TIMEOUT_S)
-    assert out.returncode == 0, out.stderr[-2000:]
-    return out.stdout.strip().splitlines()[-1]
+    proc = subprocess.Popen([sys.executable, str(SCRIPT), str(pad)], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        stdout, stderr = proc.communicate(timeout=TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        stacks = dump_stacks(proc.pid)
+        proc.kill()
+        proc.communicate()
+        pytest.fail(f"episode process (pad {pad}) still running after {TIMEOUT_S} s; its threads:\n"
+                    + "\n".join(summary(stacks, frames=12)) + "\n" + stacks[-6000:])
+    assert proc.returncode == 0, stderr[-2000:]
+    return stdout.strip().splitlines()[-1]
 
 
 @pytest.mark.slow
