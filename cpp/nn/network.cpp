@@ -68,6 +68,28 @@ inline __m128 reduce4(__m256 a0, __m256 a1, __m256 a2, __m256 a3) {
   return _mm_add_ps(_mm256_castps256_ps128(s), _mm256_extractf128_ps(s, 1));
 }
 
+// The 8 FMA chains of two inputs × four weight rows: a<i><j> sums input i times weight row j, lane
+// by lane; store() reduces each chain (reduce4) into 4 outputs per input.
+struct PairAccumulators {
+  __m256 a00 = _mm256_setzero_ps(), a01 = a00, a02 = a00, a03 = a00, a10 = a00, a11 = a00, a12 = a00, a13 = a00;
+  /// One 8-float chunk: inputs u (row 0) and v (row 1), weights q0..q3 of the four rows.
+  void add(__m256 u, __m256 v, __m256 q0, __m256 q1, __m256 q2, __m256 q3) {
+    a00 = _mm256_fmadd_ps(q0, u, a00);
+    a10 = _mm256_fmadd_ps(q0, v, a10);
+    a01 = _mm256_fmadd_ps(q1, u, a01);
+    a11 = _mm256_fmadd_ps(q1, v, a11);
+    a02 = _mm256_fmadd_ps(q2, u, a02);
+    a12 = _mm256_fmadd_ps(q2, v, a12);
+    a03 = _mm256_fmadd_ps(q3, u, a03);
+    a13 = _mm256_fmadd_ps(q3, v, a13);
+  }
+  /// y0[0..4) and y1[0..4): the four rows' sums for each input.
+  void store(float* y0, float* y1) const {
+    _mm_storeu_ps(y0, reduce4(a00, a01, a02, a03));
+    _mm_storeu_ps(y1, reduce4(a10, a11, a12, a13));
+  }
+};
+
 // Two rows at once: y0 = W x0, y1 = W x1 (W out×in row-major). Every weight is loaded once and
 // used for both rows; 4 output rows × 2 inputs = 8 independent FMA chains.
 void linear_pair(const float* W, Index out, Index in, const float* x0, const float* x1, float* y0, float* y1) {
@@ -81,26 +103,15 @@ void linear_pair(const float* W, Index out, Index in, const float* x0, const flo
     const float* w1 = w0 + in;
     const float* w2 = w1 + in;
     const float* w3 = w2 + in;
-    __m256 a00 = _mm256_setzero_ps(), a01 = a00, a02 = a00, a03 = a00, a10 = a00, a11 = a00, a12 = a00, a13 = a00;
-    auto step = [&](__m256 u, __m256 v, __m256 q0, __m256 q1, __m256 q2, __m256 q3) {
-      a00 = _mm256_fmadd_ps(q0, u, a00);
-      a10 = _mm256_fmadd_ps(q0, v, a10);
-      a01 = _mm256_fmadd_ps(q1, u, a01);
-      a11 = _mm256_fmadd_ps(q1, v, a11);
-      a02 = _mm256_fmadd_ps(q2, u, a02);
-      a12 = _mm256_fmadd_ps(q2, v, a12);
-      a03 = _mm256_fmadd_ps(q3, u, a03);
-      a13 = _mm256_fmadd_ps(q3, v, a13);
-    };
+    PairAccumulators acc;
     Index k = 0;
     for (; k < kv; k += 8)
-      step(_mm256_loadu_ps(x0 + k), _mm256_loadu_ps(x1 + k), _mm256_loadu_ps(w0 + k), _mm256_loadu_ps(w1 + k),
-           _mm256_loadu_ps(w2 + k), _mm256_loadu_ps(w3 + k));
+      acc.add(_mm256_loadu_ps(x0 + k), _mm256_loadu_ps(x1 + k), _mm256_loadu_ps(w0 + k), _mm256_loadu_ps(w1 + k),
+              _mm256_loadu_ps(w2 + k), _mm256_loadu_ps(w3 + k));
     if (rem)
-      step(_mm256_maskload_ps(x0 + k, mask), _mm256_maskload_ps(x1 + k, mask), _mm256_maskload_ps(w0 + k, mask),
-           _mm256_maskload_ps(w1 + k, mask), _mm256_maskload_ps(w2 + k, mask), _mm256_maskload_ps(w3 + k, mask));
-    _mm_storeu_ps(y0 + r, reduce4(a00, a01, a02, a03));
-    _mm_storeu_ps(y1 + r, reduce4(a10, a11, a12, a13));
+      acc.add(_mm256_maskload_ps(x0 + k, mask), _mm256_maskload_ps(x1 + k, mask), _mm256_maskload_ps(w0 + k, mask),
+              _mm256_maskload_ps(w1 + k, mask), _mm256_maskload_ps(w2 + k, mask), _mm256_maskload_ps(w3 + k, mask));
+    acc.store(y0 + r, y1 + r);
   }
   for (; r < out; ++r) {
     Eigen::Map<const Eigen::VectorXf> w(W + r * in, in);
@@ -123,18 +134,9 @@ void linear_pair_packed(const detail::PackedLinear& P, const float* x0, const fl
   const float* p = P.data.data();
   const float* const end = p + P.data.size();
   for (Index b = 0; b < P.blocks; ++b) {
-    __m256 a00 = _mm256_setzero_ps(), a01 = a00, a02 = a00, a03 = a00, a10 = a00, a11 = a00, a12 = a00, a13 = a00;
+    PairAccumulators acc;
     auto step = [&](__m256 u, __m256 v, const float* q) {
-      const __m256 q0 = _mm256_load_ps(q), q1 = _mm256_load_ps(q + 8), q2 = _mm256_load_ps(q + 16),
-                   q3 = _mm256_load_ps(q + 24);
-      a00 = _mm256_fmadd_ps(q0, u, a00);
-      a10 = _mm256_fmadd_ps(q0, v, a10);
-      a01 = _mm256_fmadd_ps(q1, u, a01);
-      a11 = _mm256_fmadd_ps(q1, v, a11);
-      a02 = _mm256_fmadd_ps(q2, u, a02);
-      a12 = _mm256_fmadd_ps(q2, v, a12);
-      a03 = _mm256_fmadd_ps(q3, u, a03);
-      a13 = _mm256_fmadd_ps(q3, v, a13);
+      acc.add(u, v, _mm256_load_ps(q), _mm256_load_ps(q + 8), _mm256_load_ps(q + 16), _mm256_load_ps(q + 24));
     };
     Index c = 0;
     for (; c < full; ++c, p += 32) {
@@ -148,9 +150,7 @@ void linear_pair_packed(const detail::PackedLinear& P, const float* x0, const fl
       step(_mm256_maskload_ps(x0 + 8 * c, mask), _mm256_maskload_ps(x1 + 8 * c, mask), p);
       p += 32;
     }
-    const Index r = 4 * b;
-    _mm_storeu_ps(y0 + r, reduce4(a00, a01, a02, a03));
-    _mm_storeu_ps(y1 + r, reduce4(a10, a11, a12, a13));
+    acc.store(y0 + 4 * b, y1 + 4 * b);
   }
 }
 
