@@ -6,7 +6,7 @@
 #include <pybind11/stl.h>
 
 #include "bindings/field_binding.hpp"
-#include "denoise/energy_aware.hpp"
+#include "energy/energy_aware.hpp"
 #include "energy/action_codec.hpp"
 #include "energy/compositional.hpp"
 #include "energy/coordination.hpp"
@@ -332,8 +332,6 @@ void bind_energy(py::module_& m) {
       py::arg("values1"), py::arg("chunk") = 4096);
 
   // ---------------------------------------------------------------- energy-aware denoising
-  using denoise::EnergyAwareParams;
-  using denoise::EnergyAwareResult;
   py::class_<EnergyAwareParams>(m, "EnergyAwareParams")
       .def(py::init([](double tau_low, double tau_high, int k_max, int k_min) {
              EnergyAwareParams p{tau_low, tau_high, k_max, k_min};
@@ -366,15 +364,15 @@ void bind_energy(py::module_& m) {
       .def_property_readonly("wall_time_us", [](const EnergyAwareResult& r) { return r.wall_time_us; })
       .def_property_readonly("batched_field_calls", [](const EnergyAwareResult& r) { return r.batched_field_calls; });
 
-  m.def("adaptive_step_count", &denoise::adaptive_step_count, py::arg("energy"), py::arg("params"));
-  m.def("quantile", &denoise::quantile, py::arg("values"), py::arg("q"));
+  m.def("adaptive_step_count", &adaptive_step_count, py::arg("energy"), py::arg("params"));
+  m.def("quantile", &energy::quantile, py::arg("values"), py::arg("q"));
   m.def(
       "sample_adaptive",
       [](const py::object& field, const TotalEnergy& energy, const ConstRef& x0, const ConstRef& cond,
          const ConstRef& energy_cond, const EnergyAwareParams& params) {
         const auto f = bindings::as_field(field);
         py::gil_scoped_release release;
-        return denoise::sample_adaptive(*f, energy, x0, cond, energy_cond, params);
+        return sample_adaptive(*f, energy, x0, cond, energy_cond, params);
       },
       py::arg("field"), py::arg("energy"), py::arg("x0"), py::arg("cond"), py::arg("energy_cond"), py::arg("params"));
   m.def(
@@ -383,7 +381,7 @@ void bind_energy(py::module_& m) {
          const ConstRef& energy_cond, const EnergyAwareParams& params) {
         const auto f = bindings::as_field(field);
         py::gil_scoped_release release;
-        return denoise::sample_early_stop(*f, energy, x0, cond, energy_cond, params);
+        return sample_early_stop(*f, energy, x0, cond, energy_cond, params);
       },
       py::arg("field"), py::arg("energy"), py::arg("x0"), py::arg("cond"), py::arg("energy_cond"), py::arg("params"));
   m.def(
@@ -391,10 +389,10 @@ void bind_energy(py::module_& m) {
       [](const py::object& field, const TotalEnergy& energy, const ConstRef& cond, const ConstRef& energy_cond,
          int samples_per_observation, std::uint64_t seed, double q_low, double q_high) {
         const auto f = bindings::as_field(field);
-        denoise::Calibration c;
+        Calibration c;
         {
           py::gil_scoped_release release;
-          c = denoise::calibrate_thresholds(*f, energy, cond, energy_cond, samples_per_observation, seed, q_low, q_high);
+          c = calibrate_thresholds(*f, energy, cond, energy_cond, samples_per_observation, seed, q_low, q_high);
         }
         return py::make_tuple(c.tau_low, c.tau_high, to_numpy(c.energies));
       },

@@ -9,6 +9,7 @@
 #include <Eigen/Core>
 #include <string>
 
+#include "common/dual_arm_layout.hpp"
 #include "common/types.hpp"
 
 namespace ea::energy {
@@ -94,7 +95,7 @@ class BimanualCodec {
 /// row of a B×16 bimanual action has an all-zero quaternion.
 void require_nonzero_quaternions(const Eigen::Ref<const RowMatrixXd>& action, const std::string& name);
 
-inline Eigen::Vector3d default_left_base() { return {0.0, 0.37, 0.0}; }
-inline Eigen::Vector3d default_right_base() { return {0.0, -0.37, 0.0}; }
+inline Eigen::Vector3d default_left_base() { return {0.0, kDualArmBaseY, 0.0}; }
+inline Eigen::Vector3d default_right_base() { return {0.0, -kDualArmBaseY, 0.0}; }
 
 }  // namespace ea::energy

@@ -2,6 +2,7 @@
 /// Serial kinematic chains from URDF (the shared model of cpp/urdf/model.hpp): forward kinematics,
 /// Jacobians, damped-least-squares IK with joint limits, and link capsules for arm-arm distances.
 /// Units: metres, radians.
+#include "common/dual_arm_layout.hpp"
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <cstdint>
@@ -225,8 +226,7 @@ class Chain {
 /// Franka Panda in the dual-arm layout (docs/design.md §2): world pose of the base of `arm` ("left" at
 /// y = +0.37 m, "right" at y = -0.37 m, z = 0, both facing +x). Throws std::invalid_argument otherwise.
 Eigen::Isometry3d dual_arm_base_pose(const std::string& arm);
-/// Lateral base offset of the dual-arm layout (m).
-constexpr double kDualArmBaseY = 0.37;
+using ::ea::kDualArmBaseY;  ///< lateral base offset of the dual-arm layout (m), common/dual_arm_layout.hpp
 
 /// Panda chain panda_link0 -> tip_link from `urdf_path` with the base pose of `arm` ("left"/"right").
 Chain panda_chain(const std::string& urdf_path, const std::string& arm, const std::string& tip_link = "panda_grasptarget");

@@ -41,11 +41,14 @@ DEFAULT_BOX_LOWER = np.asarray(_e.default_box_lower_relative(), dtype=np.float64
 DEFAULT_BOX_UPPER = np.asarray(_e.default_box_upper_relative(), dtype=np.float64)
 DEFAULT_BOX_LOWER.setflags(write=False)
 DEFAULT_BOX_UPPER.setflags(write=False)
-#: World positions of the arm bases (docs/design.md §6).
-LEFT_BASE = np.array([0.0, 0.37, 0.0])
-RIGHT_BASE = np.array([0.0, -0.37, 0.0])
+#: World positions of the arm bases (docs/design.md §6), from the C++ layout constant
+#: (cpp/common/dual_arm_layout.hpp): left (0, +0.37, 0), right (0, -0.37, 0). The one source for Python.
+LEFT_BASE = np.array([0.0, float(_core.kinematics.dual_arm_base_y), 0.0])
+RIGHT_BASE = np.array([0.0, -float(_core.kinematics.dual_arm_base_y), 0.0])
 LEFT_BASE.setflags(write=False)
 RIGHT_BASE.setflags(write=False)
+#: The same bases by arm name.
+ARM_BASES = {"left": LEFT_BASE, "right": RIGHT_BASE}
 
 
 def _rows(name: str, value: Any, cols: int) -> Tuple[np.ndarray, bool]:

@@ -5,12 +5,13 @@
 #include <limits>
 #include <set>
 
-#include "denoise/energy_aware.hpp"
+#include "energy/energy_aware.hpp"
 #include "denoise/sampler.hpp"
 #include "test_energy_fixtures.hpp"
 
 using ea::RowMatrixXd;
 using namespace ea::denoise;
+using namespace ea::energy;
 using ea::energy::testing::Scene;
 
 namespace {

@@ -35,7 +35,7 @@ from typing import Callable, Mapping, Optional
 import numpy as np
 
 from ..policies.sampling import run_sampler, sampler_for
-from ..action import ArmCodec, BimanualCodec
+from ..action import LEFT_BASE, RIGHT_BASE, ArmCodec, BimanualCodec
 from .models import ALL_TERMS, SPATIAL_TERMS, TEMPORAL_TERMS, ModelSet, _energy
 
 _BIMANUAL_CODEC = BimanualCodec()
@@ -190,7 +190,7 @@ class UnimanualActor:
         self.field = self.policy.export()
         self.sampler, self.steps = self.policy.policy.default_sampler()
         self.schedule = self.policy.policy.config.schedule() if self.sampler != "flow" else None
-        self.codecs = [ArmCodec(base=b) for b in (np.array([0, 0.37, 0.]), np.array([0, -0.37, 0.]))]
+        self.codecs = [ArmCodec(base=b) for b in (LEFT_BASE, RIGHT_BASE)]
         self._fixed = self.arm
 
     def reset(self, info: Mapping) -> None:

@@ -43,9 +43,11 @@ from typing import Dict, Mapping, Optional
 
 import numpy as np
 
+from .. import action as _action
+
 ARMS = ("left", "right")
 #: Arm base positions in the world frame (m); both bases have the world orientation.
-ARM_BASES = {"left": np.array([0.0, 0.37, 0.0]), "right": np.array([0.0, -0.37, 0.0])}
+ARM_BASES = _action.ARM_BASES
 #: Keypose history length (executed keyposes per arm, oldest first).
 HISTORY = 3
 _SLOT_GEOMETRY = 12  # position 3 + rotation 6 + size 3

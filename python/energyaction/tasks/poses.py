@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..action import LEFT_BASE, RIGHT_BASE
 from .geometry import canonical_quat, quat_from_axis_angle, quat_multiply, quat_to_matrix
 
 __all__ = ["down", "horizontal", "keypose", "closest_symmetric", "ARM_Y", "side_sign", "rotation_angle"]
 
-#: Lateral base offset of each arm (m).
-ARM_Y = {"left": 0.37, "right": -0.37}
+#: Lateral base offset of each arm (m), from energyaction.action's bases.
+ARM_Y = {"left": float(LEFT_BASE[1]), "right": float(RIGHT_BASE[1])}
 _DOWN = np.array([1.0, 0.0, 0.0, 0.0])  # rotation pi about x: approach -z, fingers close along world y
 
 

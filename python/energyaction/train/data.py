@@ -10,6 +10,7 @@ from typing import Dict, Iterable, List, Mapping, Optional, Sequence
 
 import numpy as np
 
+from ..action import LEFT_BASE, RIGHT_BASE
 from ..policies.features import ConditionEncoder, arm_index
 
 _STATE_KEYS = ("object_slots", "object_mask", "proprio", "task_id")
@@ -104,7 +105,7 @@ def bimanual_codec():
     return BimanualCodec()
 
 
-_BASES = (np.array([0.0, 0.37, 0.0]), np.array([0.0, -0.37, 0.0]))
+_BASES = (LEFT_BASE, RIGHT_BASE)
 
 
 def encode_arm(actions16: np.ndarray, arm) -> np.ndarray:

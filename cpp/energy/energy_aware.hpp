@@ -18,7 +18,7 @@
 #include "denoise/field.hpp"
 #include "energy/compositional.hpp"
 
-namespace ea::denoise {
+namespace ea::energy {
 
 struct EnergyAwareParams {
   double tau_low = 4.0;   ///< paper's scale; calibrate with calibrate_thresholds
@@ -55,12 +55,12 @@ struct EnergyAwareResult {
 
 /// Algorithm 1. x0: B×D (D = field.dim() = 20); cond: B×field.cond_dim(); energy_cond:
 /// B×energy.cond_dim() (1 row broadcasts).
-EnergyAwareResult sample_adaptive(const Field& field, const energy::TotalEnergy& energy,
+EnergyAwareResult sample_adaptive(const denoise::Field& field, const TotalEnergy& energy,
                                   const Eigen::Ref<const RowMatrixXd>& x0, const Eigen::Ref<const RowMatrixXd>& cond,
                                   const Eigen::Ref<const RowMatrixXd>& energy_cond, const EnergyAwareParams& params);
 
 /// Algorithm 2 (arguments as sample_adaptive; tau_high unused).
-EnergyAwareResult sample_early_stop(const Field& field, const energy::TotalEnergy& energy,
+EnergyAwareResult sample_early_stop(const denoise::Field& field, const TotalEnergy& energy,
                                     const Eigen::Ref<const RowMatrixXd>& x0, const Eigen::Ref<const RowMatrixXd>& cond,
                                     const Eigen::Ref<const RowMatrixXd>& energy_cond, const EnergyAwareParams& params);
 
@@ -76,9 +76,9 @@ double quantile(Eigen::VectorXd values, double q);
 /// Initial-step energies over N observations (cond: N×field.cond_dim(), energy_cond:
 /// N×energy.cond_dim()), samples_per_observation noises each from std::mt19937_64(seed);
 /// tau_low / tau_high = quantile(q_low), quantile(q_high) (defaults 0.5, 0.9).
-Calibration calibrate_thresholds(const Field& field, const energy::TotalEnergy& energy,
+Calibration calibrate_thresholds(const denoise::Field& field, const TotalEnergy& energy,
                                  const Eigen::Ref<const RowMatrixXd>& cond, const Eigen::Ref<const RowMatrixXd>& energy_cond,
                                  int samples_per_observation = 1, std::uint64_t seed = 0, double q_low = 0.5,
                                  double q_high = 0.9);
 
-}  // namespace ea::denoise
+}  // namespace ea::energy

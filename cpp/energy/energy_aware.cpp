@@ -1,4 +1,4 @@
-#include "denoise/energy_aware.hpp"
+#include "energy/energy_aware.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -7,17 +7,21 @@
 
 #include "denoise/sampler.hpp"
 
-namespace ea::denoise {
+namespace ea::energy {
+
+using denoise::Field;
+using denoise::FieldEval;
+
 namespace {
 
 using Clock = std::chrono::steady_clock;
-constexpr int kTraceCols = 3 + energy::kNumTerms;
+constexpr int kTraceCols = 3 + kNumTerms;
 
-void check_inputs(const Field& field, const energy::TotalEnergy& energy, const Eigen::Ref<const RowMatrixXd>& x0,
+void check_inputs(const Field& field, const TotalEnergy& energy, const Eigen::Ref<const RowMatrixXd>& x0,
                   const Eigen::Ref<const RowMatrixXd>& cond, const Eigen::Ref<const RowMatrixXd>& energy_cond) {
   require(field.dim() == 2 * energy::kInternalDim, "field",
           "expected a 20-D bimanual field, got dim " + std::to_string(field.dim()));
-  check_sampler_inputs(field, x0, cond, true);
+  denoise::check_sampler_inputs(field, x0, cond, true);
   require(energy_cond.rows() == 1 || energy_cond.rows() == x0.rows(), "energy_cond",
           "expected 1 or " + std::to_string(x0.rows()) + " rows, got " + std::to_string(energy_cond.rows()));
   require_shape(energy_cond, energy_cond.rows(), energy.cond_dim(), "energy_cond");
@@ -81,7 +85,7 @@ int adaptive_step_count(double energy, const EnergyAwareParams& params) {
   return std::clamp(k, params.k_min, params.k_max);
 }
 
-EnergyAwareResult sample_adaptive(const Field& field, const energy::TotalEnergy& energy,
+EnergyAwareResult sample_adaptive(const Field& field, const TotalEnergy& energy,
                                   const Eigen::Ref<const RowMatrixXd>& x0, const Eigen::Ref<const RowMatrixXd>& cond,
                                   const Eigen::Ref<const RowMatrixXd>& energy_cond, const EnergyAwareParams& params) {
   params.validate();
@@ -131,7 +135,7 @@ EnergyAwareResult sample_adaptive(const Field& field, const energy::TotalEnergy&
   return r;
 }
 
-EnergyAwareResult sample_early_stop(const Field& field, const energy::TotalEnergy& energy,
+EnergyAwareResult sample_early_stop(const Field& field, const TotalEnergy& energy,
                                     const Eigen::Ref<const RowMatrixXd>& x0, const Eigen::Ref<const RowMatrixXd>& cond,
                                     const Eigen::Ref<const RowMatrixXd>& energy_cond, const EnergyAwareParams& params) {
   params.validate();
@@ -199,7 +203,7 @@ double quantile(Eigen::VectorXd values, double q) {
   return values[lo] + (pos - static_cast<double>(lo)) * (values[hi] - values[lo]);
 }
 
-Calibration calibrate_thresholds(const Field& field, const energy::TotalEnergy& energy,
+Calibration calibrate_thresholds(const Field& field, const TotalEnergy& energy,
                                  const Eigen::Ref<const RowMatrixXd>& cond, const Eigen::Ref<const RowMatrixXd>& energy_cond,
                                  int samples_per_observation, std::uint64_t seed, double q_low, double q_high) {
   require(samples_per_observation >= 1, "samples_per_observation",
@@ -227,7 +231,7 @@ Calibration calibrate_thresholds(const Field& field, const energy::TotalEnergy& 
       if (energy_cond.rows() != 1) ec.row(n * S + j) = energy_cond.row(n);
     }
   if (energy_cond.rows() == 1) ec = energy_cond;
-  const RowMatrixXd x0 = standard_normal(N * S, field.dim(), seed);
+  const RowMatrixXd x0 = denoise::standard_normal(N * S, field.dim(), seed);
   FieldEval ev;
   field.evaluate(x0, 0.0, c, true, ev);
   energy::TotalEval te;
@@ -239,4 +243,4 @@ Calibration calibrate_thresholds(const Field& field, const energy::TotalEnergy& 
   return out;
 }
 
-}  // namespace ea::denoise
+}  // namespace ea::energy
