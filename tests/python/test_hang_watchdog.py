@@ -34,8 +34,9 @@ def test_hung_test_is_reported_and_the_run_stopped(tmp_path):
     assert "HANG WATCHDOG: test 'test_hangs.py::test_stuck_in_a_child' has run" in out, out
     assert re.search(r"test_hangs.py\", line \d+ in test_stuck_in_a_child", out), out  # Python traceback
     assert "killed the test run" in out and "passed" not in out.split("killed the test run")[-1], out
-    if "no gdb on PATH" not in out:
-        assert "time.sleep(600)" in out and "Thread 1:" in out, out               # the child's native stack
+    assert "time.sleep(600)" in out, out                                           # the child is listed
+    if "no gdb on PATH" not in out and "gdb could not attach" not in out:
+        assert "Thread 1:" in out and "clock_nanosleep" in out, out                # its native stack
 
 
 def test_summary_and_descendants():

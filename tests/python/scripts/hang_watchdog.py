@@ -21,24 +21,24 @@ from pathlib import Path
 
 
 def descendants(pid: int) -> list[int]:
-    """Child processes of pid, recursively (Linux /proc), children before grandchildren; never this
-    watchdog process itself (the test process started it)."""
+    """Child processes of pid, recursively (from the parent ids in /proc/*/stat), children before
+    grandchildren; never this watchdog process itself (the test process started it)."""
+    parent = {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            stat = Path(f"/proc/{entry}/stat").read_text()
+        except OSError:
+            continue
+        parent[int(entry)] = int(stat.rsplit(")", 1)[1].split()[1])  # field 4: ppid (after "(comm)")
     out, todo = [], [pid]
     while todo:
         p = todo.pop(0)
-        try:
-            tasks = os.listdir(f"/proc/{p}/task")
-        except OSError:
-            continue
-        for t in tasks:
-            try:
-                kids = Path(f"/proc/{p}/task/{t}/children").read_text().split()
-            except OSError:
-                continue
-            for k in map(int, kids):
-                if k not in out and k != os.getpid():
-                    out.append(k)
-                    todo.append(k)
+        for child in sorted(c for c, pp in parent.items() if pp == p):
+            if child not in out and child != os.getpid():
+                out.append(child)
+                todo.append(child)
     return out
 
 
@@ -61,6 +61,9 @@ def dump_stacks(pid: int, frames: int = 30, timeout: float = 120.0) -> str:
     except subprocess.TimeoutExpired:
         return f"(gdb did not finish within {timeout:.0f} s on process {pid})\n"
     keep = [ln for ln in r.stdout.splitlines() if ln.startswith(("Thread ", "#")) or not ln.strip()]
+    if not any(ln.startswith("Thread ") for ln in keep):  # e.g. ptrace not permitted here
+        why = (r.stderr.strip().splitlines() or ["no stacks printed"])[-1][:200]
+        return f"(gdb could not attach to process {pid}: {why})\n"
     return "\n".join(keep) + "\n"
 
 
