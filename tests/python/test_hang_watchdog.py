@@ -35,7 +35,7 @@ def test_hung_test_is_reported_and_the_run_stopped(tmp_path):
     assert re.search(r"test_hangs.py\", line \d+ in test_stuck_in_a_child", out), out  # Python traceback
     assert "killed the test run" in out and "passed" not in out.split("killed the test run")[-1], out
     assert "time.sleep(600)" in out, out                                           # the child is listed
-    if "no gdb on PATH" not in out and "gdb could not attach" not in out:
+    if not any(m in out for m in ("no gdb on PATH", "gdb could not attach", "gdb did not finish")):
         assert "Thread 1:" in out and "clock_nanosleep" in out, out                # its native stack
 
 
