@@ -2,7 +2,6 @@
 /// Serial kinematic chains from URDF (the shared model of cpp/urdf/model.hpp): forward kinematics,
 /// Jacobians, damped-least-squares IK with joint limits, and link capsules for arm-arm distances.
 /// Units: metres, radians.
-#include "common/dual_arm_layout.hpp"
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <cstdint>
@@ -10,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "common/dual_arm_layout.hpp"
 #include "urdf/model.hpp"
 
 namespace ea::kinematics {

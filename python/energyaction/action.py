@@ -43,8 +43,9 @@ DEFAULT_BOX_LOWER.setflags(write=False)
 DEFAULT_BOX_UPPER.setflags(write=False)
 #: World positions of the arm bases (docs/design.md §6), from the C++ layout constant
 #: (cpp/common/dual_arm_layout.hpp): left (0, +0.37, 0), right (0, -0.37, 0). The one source for Python.
-LEFT_BASE = np.array([0.0, float(_core.kinematics.dual_arm_base_y), 0.0])
-RIGHT_BASE = np.array([0.0, -float(_core.kinematics.dual_arm_base_y), 0.0])
+_BASE_Y = float(_core.kinematics.dual_arm_base_y)
+LEFT_BASE = np.array([0.0, _BASE_Y, 0.0])
+RIGHT_BASE = np.array([0.0, -_BASE_Y, 0.0])
 LEFT_BASE.setflags(write=False)
 RIGHT_BASE.setflags(write=False)
 #: The same bases by arm name.
