@@ -131,7 +131,7 @@ def bench_sampling(rng):
     # thresholds from 64 observations (50th / 90th percentile of the initial-step energy)
     a_cal, h_cal = candidates(rng, 64)
     c_cal = rng.normal(size=(64, 32))
-    cal = dn.calibrate_thresholds(comp, total, c_cal, energy.guided_condition(c_cal, h_cal, home))
+    cal = energy.calibrate_thresholds(comp, total, c_cal, energy.guided_condition(c_cal, h_cal, home))
     print(f"  calibrated tau_low {cal.tau_low:.3f}, tau_high {cal.tau_high:.3f}")
     for B in ((1, 4) if _bench.QUICK else (1, 64)):
         a, h = candidates(rng, B)
@@ -140,11 +140,11 @@ def bench_sampling(rng):
         x0 = dn.standard_normal(B, 20, 1)
         t_plain = per_action(lambda: dn.sample_flow(comp, 5, x0=x0, cond=c), B)
         t_guided = per_action(lambda: dn.sample_flow(guided, 5, x0=x0, cond=cond), B)
-        r1 = dn.sample_adaptive(guided, total, cond=cond, x0=x0, tau_low=cal.tau_low, tau_high=cal.tau_high)
-        t_a1 = per_action(lambda: dn.sample_adaptive(guided, total, cond=cond, x0=x0, tau_low=cal.tau_low,
+        r1 = energy.sample_adaptive(guided, total, cond=cond, x0=x0, tau_low=cal.tau_low, tau_high=cal.tau_high)
+        t_a1 = per_action(lambda: energy.sample_adaptive(guided, total, cond=cond, x0=x0, tau_low=cal.tau_low,
                                                      tau_high=cal.tau_high), B)
-        r2 = dn.sample_early_stop(guided, total, cond=cond, x0=x0, tau_low=cal.tau_low)
-        t_a2 = per_action(lambda: dn.sample_early_stop(guided, total, cond=cond, x0=x0, tau_low=cal.tau_low), B)
+        r2 = energy.sample_early_stop(guided, total, cond=cond, x0=x0, tau_low=cal.tau_low)
+        t_a2 = per_action(lambda: energy.sample_early_stop(guided, total, cond=cond, x0=x0, tau_low=cal.tau_low), B)
         print(f"  batch {B:3d}: plain {t_plain:9.1f}   guided {t_guided:9.1f} ({t_guided / t_plain:4.2f}x plain)   "
               f"Alg.1 {t_a1:9.1f} (mean steps {r1.mean_steps:.2f})   Alg.2 {t_a2:9.1f} (mean steps {r2.mean_steps:.2f})")
     return left, right, total, coord

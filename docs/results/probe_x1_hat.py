@@ -13,7 +13,7 @@ from energyaction import denoise, envs
 from energyaction import energy as E
 from energyaction.action import BimanualCodec
 from energyaction.eval.methods import MethodOptions, _obs_batch
-from energyaction.eval.models import ModelSet
+from energyaction.modelset import ModelSet
 
 models = ModelSet.load(sys.argv[1] if len(sys.argv) > 1 else "runs/study3/stage2/seed0_n20")
 prior_until = float(sys.argv[2]) if len(sys.argv) > 2 else 1.0

@@ -3,7 +3,7 @@
 # Part 1: main methods at 1, 5, 10 and 20 demos. Part 2: the Table 2 ablation and Alg. 2 at 20 demos,
 # on the same models (everything cached under $OUT, default runs/study3). Each part writes its own
 # report folder under $OUT. Defaults of the evaluated methods: energyaction.eval.methods.MethodOptions
-# (hand-clearance guidance weight EE_WEIGHT, gamma_max 0.03), eval.models.SANDBOX_COORDINATION.
+# (hand-clearance guidance weight EE_WEIGHT, gamma_max 0.03), modelset.SANDBOX_COORDINATION.
 set -euo pipefail
 OUT=${OUT:-runs/study3}
 COMMON=(--tasks dual_push_buttons,coordinated_lift_ball,coordinated_push_box --seeds 3 --episodes 25

@@ -21,6 +21,7 @@ a real cluster belongs on a private network.
 """
 from __future__ import annotations
 
+import importlib
 import os
 import time
 from collections import defaultdict
@@ -409,3 +410,18 @@ def _execute_ray(graph, todo, results, workers, notify, initializer, initargs, a
         if auth_mode is None:
             os.environ.pop("RAY_AUTH_MODE", None)
     return results
+
+
+def run_setup(setup: Sequence[str]) -> None:
+    """Import each "module" / "module:function" of ``setup`` and call the function."""
+    for entry in setup:
+        module, _, func = str(entry).partition(":")
+        try:
+            mod = importlib.import_module(module)
+        except ImportError as e:
+            raise ValueError(f"setup: cannot import {module!r} ({e})") from None
+        if func:
+            fn = getattr(mod, func, None)
+            if not callable(fn):
+                raise ValueError(f"setup: {module!r} has no function {func!r}")
+            fn()

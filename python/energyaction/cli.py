@@ -52,7 +52,7 @@ def _config_defaults(argv: Optional[List[str]]):
     known, _ = pre.parse_known_args(argv[argv.index("experiment") + 1:])
     if known.config is None:
         return None
-    from .config import load_experiment_config
+    from .experiment import load_experiment_config
     return load_experiment_config(known.config)
 
 

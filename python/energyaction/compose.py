@@ -9,7 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from . import _core
-from .denoise import FieldMixin, _real, as_field
+from ._validate import real
+from .denoise import FieldMixin, as_field
 
 __all__ = ["ComposedField"]
 
@@ -60,12 +61,12 @@ class ComposedField(FieldMixin, _core.compose.ComposedField):
         left_field = as_field(left)
         right_field = left_field if right is left else as_field(right)
         super().__init__(left_field, right_field, None if prior is None else as_field(prior),
-                         _real("w_left", w_left), _real("w_right", w_right),
-                         None if parallel is None else _flag("parallel", parallel), _real("prior_until", prior_until))
+                         real("w_left", w_left), real("w_right", w_right),
+                         None if parallel is None else _flag("parallel", parallel), real("prior_until", prior_until))
 
     def set_weights(self, w_left: float, w_right: float) -> None:
         """Set both arm weights (finite; negative subtracts that arm's guidance)."""
-        super().set_weights(_real("w_left", w_left), _real("w_right", w_right))
+        super().set_weights(real("w_left", w_left), real("w_right", w_right))
 
     @property
     def parallel(self) -> bool:
@@ -83,7 +84,7 @@ class ComposedField(FieldMixin, _core.compose.ComposedField):
 
     @prior_until.setter
     def prior_until(self, value) -> None:
-        _core.compose.ComposedField.prior_until.fset(self, _real("prior_until", value))
+        _core.compose.ComposedField.prior_until.fset(self, real("prior_until", value))
 
     @property
     def helper_evaluations(self) -> int:

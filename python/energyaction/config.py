@@ -22,7 +22,7 @@ from typing import Any, Dict, Mapping, Type, TypeVar
 
 T = TypeVar("T")
 
-__all__ = ["read_config_file", "dataclass_from_mapping", "load_experiment_config"]
+__all__ = ["read_config_file", "dataclass_from_mapping"]
 
 
 def read_config_file(path) -> Dict[str, Any]:
@@ -131,19 +131,3 @@ def dataclass_from_mapping(cls: Type[T], mapping: Mapping[str, Any], where: str 
         return cls(**kw)
     except TypeError as e:
         raise ValueError(f"{where.rstrip('.') or cls.__name__}: {e}") from None
-
-
-def load_experiment_config(path, **overrides):
-    """:class:`energyaction.experiment.ExperimentConfig` from a config file (``seeds`` may be a
-    count); ``overrides`` replace file values."""
-    from .experiment import ExperimentConfig
-    data = dict(read_config_file(path))
-    data.update(overrides)
-    if isinstance(data.get("seeds"), int) and not isinstance(data.get("seeds"), bool):
-        if data["seeds"] < 1:
-            raise ValueError(f"seeds: expected a positive count or a list of seeds, got {data['seeds']}")
-        data["seeds"] = list(range(data["seeds"]))
-    try:
-        return dataclass_from_mapping(ExperimentConfig, data)
-    except ValueError as e:
-        raise ValueError(f"{e} (config {path})") from None

@@ -24,12 +24,13 @@ released (reacquired only to call Python-implemented fields) and return a :class
 from __future__ import annotations
 
 import dataclasses
-import numbers
 from typing import Any, List, Optional, Tuple
 
 import numpy as np
 
 from . import _core
+from ._validate import integer, real
+from ._validate import seed as seed_arg
 
 _d = _core.denoise
 
@@ -37,7 +38,7 @@ __all__ = [
     "DiffusionSchedule", "Field", "FlowPolicy", "DiffusionPolicy", "GaussianField", "GaussianMixtureField",
     "GaussianEpsilonField", "ConditionSwitchField", "FieldMixin", "as_field", "flow_euler_step", "ddim_step",
     "ddim_sigma", "ddpm_step", "ddpm_sigma", "vp_timesteps", "standard_normal", "sample_flow", "sample_flow_midpoint", "sample_ddim",
-    "sample_ddpm", "SampleResult", "MAX_STEPS", "MAX_BATCH_SIZE",
+    "sample_ddpm", "SampleResult", "prepare_sampler_inputs", "MAX_STEPS", "MAX_BATCH_SIZE",
 ]
 
 Field = _d.Field
@@ -90,44 +91,12 @@ def _vector(name: str, value: Any, size: Optional[int] = None) -> np.ndarray:
 #: diffusion train levels, and rows per sampler call ``batch_size``. Larger values are ValueErrors.
 MAX_STEPS = 10_000
 MAX_BATCH_SIZE = 65_536
-_INT_MAX = 2 ** 31 - 1  # C++ int
-
-
-def _int(name: str, value: Any, minimum: Optional[int] = None, maximum: Optional[int] = _INT_MAX) -> int:
-    """An integer in [minimum, maximum] (default maximum: the C++ int range); ValueError naming ``name``."""
-    if type(value) is int and (minimum is None or value >= minimum) and (maximum is None or value <= maximum):
-        return value
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
-        raise ValueError(f"{name}: expected an integer, got {value!r}")
-    v = int(value)
-    if minimum is not None and v < minimum:
-        raise ValueError(f"{name}: expected an integer >= {minimum}, got {v}")
-    if maximum is not None and v > maximum:
-        cap = f"the cap {maximum}" if maximum != _INT_MAX else f"2**31 - 1 ({maximum})"
-        raise ValueError(f"{name}: expected an integer <= {cap}, got {v}")
-    return v
-
-
-def _real(name: str, value: Any) -> float:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise ValueError(f"{name}: expected a real number, got {value!r}")
-    v = float(value)
-    if not np.isfinite(v):
-        raise ValueError(f"{name}: expected a finite number, got {v}")
-    return v
 
 
 def _time(name: str, value: Any) -> float:
-    v = _real(name, value)
+    v = real(name, value)
     if not 0.0 <= v <= 1.0:
         raise ValueError(f"{name}: expected a FM time in [0, 1], got {v}")
-    return v
-
-
-def _seed(value: Any) -> int:
-    v = _int("seed", value, 0, None)
-    if v >= 2 ** 64:
-        raise ValueError(f"seed: expected an integer < 2**64, got {v}")
     return v
 
 
@@ -162,8 +131,8 @@ def as_field(field: Any) -> "Field":
     if missing:
         raise ValueError(f"field: expected an object with dim, cond_dim and evaluate(x, s, cond, use_condition); "
                          f"{type(field).__name__} lacks {', '.join(missing)}")
-    _int("field.dim", field.dim, 1)
-    _int("field.cond_dim", field.cond_dim, 0)
+    integer("field.dim", field.dim, 1)
+    integer("field.cond_dim", field.cond_dim, 0)
     return _d.PythonField(field)
 
 
@@ -205,21 +174,21 @@ class DiffusionSchedule(_d.DiffusionSchedule):
                  beta_end: float = 0.02):
         if not isinstance(beta_schedule, str):
             raise ValueError(f"beta_schedule: expected 'linear' or 'squaredcos_cap_v2', got {beta_schedule!r}")
-        super().__init__(_int("num_train_steps", num_train_steps, None, MAX_STEPS), beta_schedule, _real("beta_start", beta_start),
-                         _real("beta_end", beta_end))
+        super().__init__(integer("num_train_steps", num_train_steps, None, MAX_STEPS), beta_schedule, real("beta_start", beta_start),
+                         real("beta_end", beta_end))
 
     def alpha_bar(self, k: int) -> float:
         """alpha_bar at integer level k in [-1, K-1] (k = -1: 1, the clean end)."""
-        return super().alpha_bar(_int("k", k))
+        return super().alpha_bar(integer("k", k))
 
     def level_for_time(self, s: float) -> Tuple[float, float, bool]:
         return super().level_for_time(_time("s", s))
 
     def time_for_level(self, level: float) -> float:
-        return super().time_for_level(_real("level", level))
+        return super().time_for_level(real("level", level))
 
     def alpha_bar_at(self, level: float) -> float:
-        return super().alpha_bar_at(_real("level", level))
+        return super().alpha_bar_at(real("level", level))
 
 
 def _schedule(schedule: Any) -> _d.DiffusionSchedule:
@@ -328,19 +297,19 @@ class GaussianEpsilonField(FieldMixin, _d.GaussianEpsilonField):
 # ---------------------------------------------------------------------- steps
 def standard_normal(rows: int, cols: int, seed: int = 0) -> np.ndarray:
     """(rows, cols) i.i.d. N(0, 1) from ``std::mt19937_64(seed)`` (what the samplers use for x0)."""
-    return _d.standard_normal(_int("rows", rows, 0), _int("cols", cols, 0), _seed(seed))
+    return _d.standard_normal(integer("rows", rows, 0), integer("cols", cols, 0), seed_arg(seed))
 
 
 def vp_timesteps(num_train_steps: int, num_steps: int, timestep_spacing: str = "trailing") -> List[int]:
     """Decreasing levels of an N-step VP sampler (see :func:`sample_ddim`)."""
-    return _d.vp_timesteps(_int("num_train_steps", num_train_steps), _int("num_steps", num_steps),
+    return _d.vp_timesteps(integer("num_train_steps", num_train_steps), integer("num_steps", num_steps),
                            str(timestep_spacing))
 
 
 def flow_euler_step(x, v, s: float, ds: float) -> np.ndarray:
     """``x + ds * v`` (x, v: (B, D)); requires ``0 <= s`` and ``s + ds <= 1``."""
     x = _matrix("x", x)
-    return _d.flow_euler_step(x, _matrix("v", v, *x.shape), _time("s", s), _real("ds", ds))
+    return _d.flow_euler_step(x, _matrix("v", v, *x.shape), _time("s", s), real("ds", ds))
 
 
 def _noise(noise, shape) -> np.ndarray:
@@ -349,7 +318,7 @@ def _noise(noise, shape) -> np.ndarray:
 
 def ddim_sigma(schedule: DiffusionSchedule, k: int, k_prev: int, eta: float) -> float:
     """``eta * sqrt((1-ab_prev)/(1-ab_k)) * sqrt(1 - ab_k/ab_prev)`` (ab_prev = 1 for k_prev = -1)."""
-    return _d.ddim_sigma(_schedule(schedule), _int("k", k), _int("k_prev", k_prev), _real("eta", eta))
+    return _d.ddim_sigma(_schedule(schedule), integer("k", k), integer("k_prev", k_prev), real("eta", eta))
 
 
 def ddim_step(schedule: DiffusionSchedule, x_t, eps, k: int, k_prev: int, eta: float = 0.0, noise=None) -> np.ndarray:
@@ -359,14 +328,14 @@ def ddim_step(schedule: DiffusionSchedule, x_t, eps, k: int, k_prev: int, eta: f
     sigma = :func:`ddim_sigma`. ``x_t``, ``eps``, ``noise``: (B, D); ``noise`` may be None when
     sigma = 0 (eta = 0)."""
     x_t = _matrix("x_t", x_t)
-    return _d.ddim_step(_schedule(schedule), x_t, _matrix("eps", eps, *x_t.shape), _int("k", k),
-                        _int("k_prev", k_prev), _real("eta", eta), _noise(noise, x_t.shape))
+    return _d.ddim_step(_schedule(schedule), x_t, _matrix("eps", eps, *x_t.shape), integer("k", k),
+                        integer("k_prev", k_prev), real("eta", eta), _noise(noise, x_t.shape))
 
 
 def ddpm_sigma(schedule: DiffusionSchedule, k: int, k_prev: Optional[int] = None) -> float:
     """"fixed_small" standard deviation ``sqrt((1-ab_prev)/(1-ab_k) * (1 - ab_k/ab_prev))``."""
-    k = _int("k", k)
-    return _d.ddpm_sigma(_schedule(schedule), k, k - 1 if k_prev is None else _int("k_prev", k_prev))
+    k = integer("k", k)
+    return _d.ddpm_sigma(_schedule(schedule), k, k - 1 if k_prev is None else integer("k_prev", k_prev))
 
 
 def ddpm_step(schedule: DiffusionSchedule, x_t, eps, k: int, noise=None, clip_sample: bool = False,
@@ -377,8 +346,8 @@ def ddpm_step(schedule: DiffusionSchedule, x_t, eps, k: int, noise=None, clip_sa
     (clipped to [-1, 1] if ``clip_sample``), plus :func:`ddpm_sigma` ``* noise``. ``k_prev``
     defaults to ``k - 1``; no noise is added at k = 0 (``noise`` may then be None)."""
     x_t = _matrix("x_t", x_t)
-    return _d.ddpm_step(_schedule(schedule), x_t, _matrix("eps", eps, *x_t.shape), _int("k", k),
-                        _noise(noise, x_t.shape), bool(clip_sample), None if k_prev is None else _int("k_prev", k_prev))
+    return _d.ddpm_step(_schedule(schedule), x_t, _matrix("eps", eps, *x_t.shape), integer("k", k),
+                        _noise(noise, x_t.shape), bool(clip_sample), None if k_prev is None else integer("k_prev", k_prev))
 
 
 # ---------------------------------------------------------------------- samplers
@@ -408,12 +377,15 @@ class SampleResult:
                    r.trajectory if with_trajectory else None, r.trajectory_times if with_trajectory else None)
 
 
-def _sampler_inputs(field, cond, x0, batch_size, seed, use_condition):
+def prepare_sampler_inputs(field, cond, x0, batch_size, seed, use_condition):
+    """Checked inputs of a sampler call: (field, cond (B, cond_dim), x0 (B, dim), seed,
+    use_condition); x0 None draws B standard-normal rows from ``seed`` (B: ``batch_size``, else
+    cond's rows, else 1). Shared by these samplers and ``energy``'s energy-aware ones."""
     f = as_field(field)
     use_condition = bool(use_condition)
-    seed = _seed(seed)
+    seed = seed_arg(seed)
     if batch_size is not None:
-        batch_size = _int("batch_size", batch_size, 1, MAX_BATCH_SIZE)
+        batch_size = integer("batch_size", batch_size, 1, MAX_BATCH_SIZE)
     if x0 is not None:
         # The C++ samplers check x0 and cond for NaN/Inf themselves (ValueError naming them), so
         # ready float64 arrays skip the second scan here.
@@ -450,8 +422,8 @@ def sample_flow(field, num_steps: int, *, cond=None, x0=None, batch_size: Option
         use_condition: False drops the condition (unconditional field).
         return_trajectory: record the states for plotting.
     """
-    f, c, x0, _, use_condition = _sampler_inputs(field, cond, x0, batch_size, seed, use_condition)
-    r = _d.sample_flow(f, x0, c, _int("num_steps", num_steps, 1, MAX_STEPS), use_condition, bool(return_trajectory))
+    f, c, x0, _, use_condition = prepare_sampler_inputs(field, cond, x0, batch_size, seed, use_condition)
+    r = _d.sample_flow(f, x0, c, integer("num_steps", num_steps, 1, MAX_STEPS), use_condition, bool(return_trajectory))
     return SampleResult._from_core(r, bool(return_trajectory))
 
 
@@ -461,8 +433,8 @@ def sample_flow_midpoint(field, num_steps: int, *, cond=None, x0=None, batch_siz
     ``x <- x + h v(x + h/2 v(x, s_i), s_i + h/2)``; 2N field evaluations, never at ``s = 1``.
     Arguments as :func:`sample_flow`. Curved (composed) fields integrate more accurately per
     field evaluation than with Euler (see docs/results/sampling.md)."""
-    f, c, x0, _, use_condition = _sampler_inputs(field, cond, x0, batch_size, seed, use_condition)
-    r = _d.sample_flow_midpoint(f, x0, c, _int("num_steps", num_steps, 1, MAX_STEPS), use_condition, bool(return_trajectory))
+    f, c, x0, _, use_condition = prepare_sampler_inputs(field, cond, x0, batch_size, seed, use_condition)
+    r = _d.sample_flow_midpoint(f, x0, c, integer("num_steps", num_steps, 1, MAX_STEPS), use_condition, bool(return_trajectory))
     return SampleResult._from_core(r, bool(return_trajectory))
 
 
@@ -479,8 +451,8 @@ def sample_ddim(field, schedule: DiffusionSchedule, num_steps: int, *, eta: floa
     (a stream independent of x0's). Flow fields work through the common frame. Other arguments
     as :func:`sample_flow`.
     """
-    f, c, x0, seed, use_condition = _sampler_inputs(field, cond, x0, batch_size, seed, use_condition)
-    r = _d.sample_ddim(f, _schedule(schedule), x0, c, _int("num_steps", num_steps, 1, MAX_STEPS), _real("eta", eta),
+    f, c, x0, seed, use_condition = prepare_sampler_inputs(field, cond, x0, batch_size, seed, use_condition)
+    r = _d.sample_ddim(f, _schedule(schedule), x0, c, integer("num_steps", num_steps, 1, MAX_STEPS), real("eta", eta),
                        str(timestep_spacing), seed, use_condition, bool(return_trajectory))
     return SampleResult._from_core(r, bool(return_trajectory))
 
@@ -496,22 +468,8 @@ def sample_ddpm(field, schedule: DiffusionSchedule, num_steps: Optional[int] = N
     is added at the final step. ``clip_sample`` clips x0_hat to [-1, 1] in each step. Per-step
     noise is seeded by ``seed``. Other arguments as :func:`sample_flow`.
     """
-    f, c, x0, seed, use_condition = _sampler_inputs(field, cond, x0, batch_size, seed, use_condition)
-    n = 0 if num_steps is None else _int("num_steps", num_steps, 1, MAX_STEPS)
+    f, c, x0, seed, use_condition = prepare_sampler_inputs(field, cond, x0, batch_size, seed, use_condition)
+    n = 0 if num_steps is None else integer("num_steps", num_steps, 1, MAX_STEPS)
     r = _d.sample_ddpm(f, _schedule(schedule), x0, c, n, str(timestep_spacing), seed, bool(clip_sample),
                        use_condition, bool(return_trajectory))
     return SampleResult._from_core(r, bool(return_trajectory))
-
-
-_ENERGY_AWARE = ("sample_adaptive", "sample_early_stop", "calibrate_thresholds", "adaptive_step_count",
-                 "EnergyAwareResult", "Calibration")
-
-
-def __getattr__(name: str):
-    """Energy-aware denoising (Algorithms 1 and 2) lives in :mod:`energyaction.energy` (it needs the
-    coordination and compositional energies); its names are re-exported here on first use."""
-    if name in _ENERGY_AWARE:
-        from . import energy
-
-        return getattr(energy, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -39,25 +39,27 @@ Condition layout of :class:`GuidedField` and of every energy condition ``energy_
     [ c_L (C_L) ; c_R (C_R) ; history (48) ; joints (14) ]
 
 Energy-aware samplers (:func:`sample_adaptive` = Algorithm 1, :func:`sample_early_stop` =
-Algorithm 2, :func:`calibrate_thresholds`) are also exposed as ``energyaction.denoise.*``.
+Algorithm 2, :func:`calibrate_thresholds`) live here, beside the energies they need (C++
+``cpp/energy/energy_aware.hpp``); ``energyaction.denoise`` has the fixed-step samplers.
 """
 from __future__ import annotations
 
 import dataclasses
 import numbers
-from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
 from . import _core
-from . import denoise as _denoise
 from .action import BimanualCodec
-from .denoise import FieldMixin, _int, _real, _sampler_inputs, as_field
+from ._validate import integer, real
+from ._validate import seed as seed_arg
+from .denoise import MAX_STEPS, FieldMixin, as_field, prepare_sampler_inputs
 
 _e = _core.energy
 
 __all__ = [
-    "TERM_NAMES", "TRACE_COLUMNS", "HISTORY_DIM", "JOINTS_DIM", "CONTEXT_DIM", "WEIGHT_INPUT_DIM", "ACTION_AXES",
+    "TERM_NAMES", "TEMPORAL_TERMS", "SPATIAL_TERMS", "ALL_TERMS", "term_indices", "TRACE_COLUMNS", "HISTORY_DIM", "JOINTS_DIM", "CONTEXT_DIM", "WEIGHT_INPUT_DIM", "ACTION_AXES",
     "CoordinationParams", "CoordinationEnergy", "CoordinationResult", "CompositionalEnergy", "TotalEnergy",
     "TotalResult", "hand_clearance", "GammaSchedule", "GuidedField", "guided_condition", "split_condition", "pad_history",
     "Landscape", "landscape", "EnergyAwareResult", "Calibration", "adaptive_step_count", "sample_adaptive",
@@ -65,12 +67,25 @@ __all__ = [
 ]
 
 TERM_NAMES = tuple(_e.term_names)
+#: The paper's two groups of coordination terms: temporal smoothness and synchrony (velocity,
+#: acceleration, jerk, sync) and spatial separation (ee, joint); ALL_TERMS: every term.
+TEMPORAL_TERMS = ("velocity", "acceleration", "jerk", "sync")
+SPATIAL_TERMS = ("ee", "joint")
+ALL_TERMS = TERM_NAMES
+if sorted(TEMPORAL_TERMS + SPATIAL_TERMS) != sorted(TERM_NAMES):   # the C++ core defines the names
+    raise ImportError(f"energyaction.energy: term groups {TEMPORAL_TERMS} + {SPATIAL_TERMS} do not cover the "
+                      f"core's coordination terms {TERM_NAMES}")
 #: Columns of :attr:`EnergyAwareResult.term_trace`.
 TRACE_COLUMNS = ("total", "comp", "coord") + TERM_NAMES
 HISTORY_DIM = int(_e.history_dim)
 JOINTS_DIM = int(_e.joints_dim)
 CONTEXT_DIM = int(_e.context_dim)
 WEIGHT_INPUT_DIM = int(_e.weight_input_dim)
+#: Default-constructed C++ parameter objects: the one source of the defaults of
+#: :class:`CoordinationParams` and :class:`GammaSchedule` (``cpp/energy/coordination.hpp``,
+#: ``guidance.hpp``); the dataclasses below add Python-side checks and value semantics.
+_COORD_DEFAULTS = _e.CoordinationParams()
+_GAMMA_DEFAULTS = _e.GammaSchedule()
 #: Names of the 16 external action coordinates (for :func:`landscape` axes).
 ACTION_AXES = tuple(f"{arm}.{c}" for arm in ("left", "right") for c in ("x", "y", "z", "qx", "qy", "qz", "qw", "g"))
 
@@ -97,13 +112,6 @@ def _matrix(name: str, value: Any, cols: int, rows: Optional[int] = None, broadc
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{name}: expected finite values (found NaN or Inf)")
     return np.ascontiguousarray(a)
-
-
-def _nonneg(name: str, value: Any) -> float:
-    v = _real(name, value)
-    if v < 0:
-        raise ValueError(f"{name}: expected a value >= 0, got {v}")
-    return v
 
 
 def pad_history(past: Any) -> np.ndarray:
@@ -141,7 +149,7 @@ def guided_condition(composed_cond: Any, history: Any, joints: Any) -> np.ndarra
 
 def split_condition(cond: Any, composed_cond_dim: int) -> Dict[str, np.ndarray]:
     """Inverse of :func:`guided_condition`: dict ``composed_cond``, ``history``, ``joints``."""
-    C = _int("composed_cond_dim", composed_cond_dim, 0)
+    C = integer("composed_cond_dim", composed_cond_dim, 0)
     c = _matrix("cond", cond, C + CONTEXT_DIM)
     return {"composed_cond": c[:, :C], "history": c[:, C:C + HISTORY_DIM], "joints": c[:, C + HISTORY_DIM:]}
 
@@ -174,24 +182,24 @@ class CoordinationParams:
             J^+ in its gradient (sigma / (sigma^2 + pinv_damping^2)).
     """
 
-    d_ee: float = 0.15
-    d_joint: float = 0.12
-    d_link: float = 0.05
-    joint_mode: str = "joint_space"
-    ee_mode: str = "tcp_distance"
-    d_hand: float = 0.03
-    hand_half_width: float = 0.07
-    hand_radius: float = 0.03
-    hand_offset: float = 0.076
-    sync_eps: float = 0.01
-    distance_eps: float = 1e-9
-    lam: float = 1.0
-    temperature: float = 1.0
-    ik_max_iterations: int = 50
-    ik_position_tolerance: float = 1e-10
-    ik_orientation_tolerance: float = 1e-10
-    ik_damping: float = 1e-4
-    pinv_damping: float = 1e-4
+    d_ee: float = _COORD_DEFAULTS.d_ee
+    d_joint: float = _COORD_DEFAULTS.d_joint
+    d_link: float = _COORD_DEFAULTS.d_link
+    joint_mode: str = _COORD_DEFAULTS.joint_mode
+    ee_mode: str = _COORD_DEFAULTS.ee_mode
+    d_hand: float = _COORD_DEFAULTS.d_hand
+    hand_half_width: float = _COORD_DEFAULTS.hand_half_width
+    hand_radius: float = _COORD_DEFAULTS.hand_radius
+    hand_offset: float = _COORD_DEFAULTS.hand_offset
+    sync_eps: float = _COORD_DEFAULTS.sync_eps
+    distance_eps: float = _COORD_DEFAULTS.distance_eps
+    lam: float = _COORD_DEFAULTS.lam
+    temperature: float = _COORD_DEFAULTS.temperature
+    ik_max_iterations: int = _COORD_DEFAULTS.ik_max_iterations
+    ik_position_tolerance: float = _COORD_DEFAULTS.ik_position_tolerance
+    ik_orientation_tolerance: float = _COORD_DEFAULTS.ik_orientation_tolerance
+    ik_damping: float = _COORD_DEFAULTS.ik_damping
+    pinv_damping: float = _COORD_DEFAULTS.pinv_damping
 
     def __post_init__(self):
         self._to_core()
@@ -209,9 +217,9 @@ class CoordinationParams:
                     raise ValueError(f"ee_mode: expected 'tcp_distance' or 'hand_capsules', got {value!r}")
                 p.ee_mode = value
             elif f.name == "ik_max_iterations":
-                setattr(p, f.name, _int(f.name, value, 1))
+                setattr(p, f.name, integer(f.name, value, 1))
             else:
-                setattr(p, f.name, _real(f.name, value))
+                setattr(p, f.name, real(f.name, value))
         p.validate()
         return p
 
@@ -260,6 +268,24 @@ def _term_index(name: str) -> int:
     if name not in TERM_NAMES:
         raise ValueError(f"name: expected one of {TERM_NAMES}, got {name!r}")
     return TERM_NAMES.index(name)
+
+
+def term_indices(terms: Sequence[Union[str, int]]) -> Tuple[int, ...]:
+    """Indices into :data:`TERM_NAMES` of ``terms`` (names, or indices 0-5), distinct, in the order
+    given; ValueError naming the valid ones otherwise."""
+    if isinstance(terms, (str, bytes)):
+        raise ValueError(f"terms: expected a sequence of term names or indices, got the string {terms!r}")
+    out = []
+    for t in terms:
+        if isinstance(t, str):
+            out.append(_term_index(t))
+        elif isinstance(t, numbers.Integral) and not isinstance(t, bool) and 0 <= int(t) < len(TERM_NAMES):
+            out.append(int(t))
+        else:
+            raise ValueError(f"terms: expected names from {TERM_NAMES} or indices 0-{len(TERM_NAMES) - 1}, got {t!r}")
+    if len(set(out)) != len(out):
+        raise ValueError(f"terms: expected distinct terms, got {list(terms)!r}")
+    return tuple(out)
 
 
 def _core_chain(chain, name: str):
@@ -357,7 +383,7 @@ class CompositionalEnergy:
             times = [float(t) for t in probe_times]
         except (TypeError, ValueError) as exc:
             raise ValueError("probe_times: expected a sequence of floats in (0, 1)") from exc
-        self._c = _e.CompositionalEnergy(as_field(left), as_field(right), times, _denoise._seed(seed))
+        self._c = _e.CompositionalEnergy(as_field(left), as_field(right), times, seed_arg(seed))
 
     @property
     def cond_dim(self) -> int:
@@ -433,7 +459,7 @@ class TotalEnergy:
             raise ValueError(f"codec: expected a BimanualCodec, got {type(self.codec).__name__}")
         self._c = _e.TotalEnergy(None if compositional is None else compositional._c,
                                  None if coordination is None else coordination._c, self.codec._c,
-                                 _int("composed_cond_dim", composed_cond_dim, 0))
+                                 integer("composed_cond_dim", composed_cond_dim, 0))
 
     @property
     def cond_dim(self) -> int:
@@ -474,12 +500,12 @@ class GammaSchedule:
     Algorithms 1/2, landscapes) is unchanged. All zeros (default) is the paper's guidance, bit for bit.
     """
 
-    gamma_max: float = 1.0
-    power: float = 2.0
-    s_start: float = 0.0
-    s_end: float = 1.0
-    max_norm: float = 1.0
-    fixed_weights: Tuple[float, ...] = (0.0,) * 6
+    gamma_max: float = _GAMMA_DEFAULTS.gamma_max
+    power: float = _GAMMA_DEFAULTS.power
+    s_start: float = _GAMMA_DEFAULTS.s_start
+    s_end: float = _GAMMA_DEFAULTS.s_end
+    max_norm: float = _GAMMA_DEFAULTS.max_norm
+    fixed_weights: Tuple[float, ...] = tuple(_GAMMA_DEFAULTS.fixed_weights)
 
     def __post_init__(self):
         self._to_core()
@@ -492,12 +518,12 @@ class GammaSchedule:
         if gains is None or gains.shape != (len(TERM_NAMES),) or not np.all(np.isfinite(gains)) or np.any(gains < 0):
             raise ValueError(f"fixed_weights: expected {len(TERM_NAMES)} finite values >= 0 in the order "
                              f"{TERM_NAMES}, got {self.fixed_weights!r}")
-        return _e.GammaSchedule(_real("gamma_max", self.gamma_max), _real("power", self.power),
-                                _real("s_start", self.s_start), _real("s_end", self.s_end),
+        return _e.GammaSchedule(real("gamma_max", self.gamma_max), real("power", self.power),
+                                real("s_start", self.s_start), real("s_end", self.s_end),
                                 float(self.max_norm), [float(g) for g in gains])
 
     def __call__(self, s: float) -> float:
-        return float(self._to_core()(_real("s", s)))
+        return float(self._to_core()(real("s", s)))
 
 
 class GuidedField(FieldMixin, _e.GuidedField):
@@ -581,7 +607,7 @@ def _axis(name: str, value: Union[int, str]) -> int:
         if value not in ACTION_AXES:
             raise ValueError(f"{name}: expected an index in [0, 16) or one of {ACTION_AXES}, got {value!r}")
         return ACTION_AXES.index(value)
-    v = _int(name, value)
+    v = integer(name, value)
     if not 0 <= v < 16:
         raise ValueError(f"{name}: expected an index in [0, 16), got {v}")
     return v
@@ -617,7 +643,7 @@ def landscape(energy: TotalEnergy, action, cond, axis0: Union[int, str], values0
     if i0 == i1:
         raise ValueError(f"axis1: expected an axis different from axis0 ({i0})")
     v0, v1 = _values("values0", values0), _values("values1", values1)
-    r = _e.landscape(energy._c, a, c, i0, v0, i1, v1, _int("chunk", chunk, 1))
+    r = _e.landscape(energy._c, a, c, i0, v0, i1, v1, integer("chunk", chunk, 1))
     return Landscape(i0, i1, v0, v1, a, r["total"], r["comp"], r["coord"],
                      {n: np.asarray(t) for n, t in zip(TERM_NAMES, r["terms"])})
 
@@ -661,8 +687,8 @@ class EnergyAwareResult:
 
 
 def _params(tau_low, tau_high, k_max, k_min=1):
-    return _e.EnergyAwareParams(_real("tau_low", tau_low), _real("tau_high", tau_high),
-                                _int("k_max", k_max, 1, _denoise.MAX_STEPS), _int("k_min", k_min, 1, _denoise.MAX_STEPS))
+    return _e.EnergyAwareParams(real("tau_low", tau_low), real("tau_high", tau_high),
+                                integer("k_max", k_max, 1, MAX_STEPS), integer("k_min", k_min, 1, MAX_STEPS))
 
 
 def adaptive_step_count(energy: float, tau_low: float = 4.0, tau_high: float = 10.0, k_max: int = 5,
@@ -678,7 +704,7 @@ def adaptive_step_count(energy: float, tau_low: float = 4.0, tau_high: float = 1
 def _energy_inputs(field, energy, cond, energy_cond, x0, batch_size, seed):
     if not isinstance(energy, TotalEnergy):
         raise ValueError(f"energy: expected a TotalEnergy, got {type(energy).__name__}")
-    f, c, x0, _, _ = _sampler_inputs(field, cond, x0, batch_size, seed, True)
+    f, c, x0, _, _ = prepare_sampler_inputs(field, cond, x0, batch_size, seed, True)
     if energy_cond is None:
         if c.shape[1] != energy.cond_dim:
             raise ValueError(f"energy_cond: required, shape ({x0.shape[0]}, {energy.cond_dim}) (cond has "
@@ -755,12 +781,12 @@ def calibrate_thresholds(field, energy: TotalEnergy, cond, energy_cond=None, sam
         ec = c
     else:
         ec = _matrix("energy_cond", energy_cond, energy.cond_dim, c.shape[0], broadcast=True)
-    lo, hi, e = _e.calibrate_thresholds(f, energy._c, c, ec, _int("samples_per_observation", samples_per_observation, 1),
-                                        _denoise._seed(seed), _real("q_low", q_low), _real("q_high", q_high))
+    lo, hi, e = _e.calibrate_thresholds(f, energy._c, c, ec, integer("samples_per_observation", samples_per_observation, 1),
+                                        seed_arg(seed), real("q_low", q_low), real("q_high", q_high))
     return Calibration(float(lo), float(hi), np.asarray(e))
 
 
 def quantile(values, q: float) -> float:
     """Quantile with linear interpolation (numpy's default), as used by :func:`calibrate_thresholds`."""
     v = np.asarray(values, dtype=np.float64).reshape(-1)
-    return float(_e.quantile(v, _real("q", q)))
+    return float(_e.quantile(v, real("q", q)))

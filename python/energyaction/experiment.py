@@ -30,28 +30,18 @@ import sys
 import time
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Mapping, Optional, Sequence
 
-import numpy as np
+from . import methods as method_registry
 from .defaults import FLOW_STEPS, GAMMA_MAX
+from .backends import run_setup
+from .config import dataclass_from_mapping, read_config_file
+from .eval.rollout import evaluation_seeds
+from .methods import check_method, method_kinds
+from .modelset import init_single_core_worker
 
-#: Every method the evaluation knows (see energyaction.eval.methods).
-ALL_METHODS = ("joint", "independent", "ecompose", "ecompose_temporal", "ecompose_spatial", "full", "full_alg1",
-               "full_alg2")
-_SWAP = re.compile(r"^full\[(flow|ddpm|ddim)\+(flow|ddpm|ddim)\]$")
-
-
-def method_kinds(method: str, default_kind: str) -> Tuple[str, str]:
-    """(left kind, right kind) a method uses: ``full[ddpm+flow]`` → ("ddpm", "flow")."""
-    m = _SWAP.match(method)
-    return (m.group(1), m.group(2)) if m else (default_kind, default_kind)
-
-
-def check_method(method: str) -> str:
-    if method not in ALL_METHODS and not _SWAP.match(method):
-        raise ValueError(f"methods: unknown method {method!r}; valid: {', '.join(ALL_METHODS)} or full[<L>+<R>] "
-                         f"with kinds flow|ddpm|ddim (unimanual kind swap)")
-    return method
+#: Every method the evaluation knows, in table order (the registry: energyaction.methods).
+ALL_METHODS = method_registry.names()
 
 
 @dataclass
@@ -65,7 +55,7 @@ class ExperimentConfig:
     demos: List[int] = field(default_factory=lambda: [20])
     seeds: List[int] = field(default_factory=lambda: [0])
     episodes: int = 25
-    methods: List[str] = field(default_factory=lambda: list(ALL_METHODS))
+    methods: List[str] = field(default_factory=lambda: list(method_registry.names()))
     kind: str = "flow"
     pretrain_demos: int = 20
     pretrain_steps: int = 3000
@@ -154,12 +144,13 @@ class ExperimentConfig:
     def stage2(self, seed: int):
         from .train.coordination import CoordinationTrainConfig
         from .train.transfer import Stage2Config
+        specs = [method_registry.get(m) for m in self.methods]
         return Stage2Config(finetune_steps=self.finetune_steps, prior_steps=self.prior_steps,
                             joint_steps=self.joint_steps, batch_size=self.batch_size, seed=seed, device=self.device,
                             progress=self.unit_progress, arm_kinds=tuple(self.arm_kinds),
-                            joint_kind=self.kind, joint="joint" in self.methods,
-                            coordination=any(m not in ("joint", "independent", "ecompose") for m in self.methods),
-                            calibrate=any(m in ("full_alg1", "full_alg2") for m in self.methods),
+                            joint_kind=self.kind, joint=any(s.needs_joint for s in specs),
+                            coordination=any(s.needs_coordination for s in specs),
+                            calibrate=any(s.needs_calibration for s in specs),
                             policy_fields=self.policy_fields(),
                             coord=CoordinationTrainConfig(steps=self.coord_steps, seed=seed))
 
@@ -177,13 +168,19 @@ class ExperimentConfig:
         return evaluation_seeds(self.eval_seed, task, self.episodes)
 
 
-def evaluation_seeds(eval_seed: int, task: str, episodes: int) -> List[int]:
-    """Task seeds of ``episodes`` evaluation episodes of ``task``:
-    ``episode_seed(eval_seed + crc32(task) % 1000, k)``, a stream disjoint from the
-    demonstrations' ``episode_seed(collect_seed, k)``."""
-    import zlib
-    from .collect import episode_seed
-    return [episode_seed(int(eval_seed) + zlib.crc32(task.encode()) % 1000, k) for k in range(int(episodes))]
+def load_experiment_config(path, **overrides):
+    """:class:`ExperimentConfig` from a config file (:func:`energyaction.config.read_config_file`; (``seeds`` may be a
+    count); ``overrides`` replace file values."""
+    data = dict(read_config_file(path))
+    data.update(overrides)
+    if isinstance(data.get("seeds"), int) and not isinstance(data.get("seeds"), bool):
+        if data["seeds"] < 1:
+            raise ValueError(f"seeds: expected a positive count or a list of seeds, got {data['seeds']}")
+        data["seeds"] = list(range(data["seeds"]))
+    try:
+        return dataclass_from_mapping(ExperimentConfig, data)
+    except ValueError as e:
+        raise ValueError(f"{e} (config {path})") from None
 
 
 # ---------------------------------------------------------------------- phases
@@ -244,7 +241,7 @@ def run_stage1(cfg: ExperimentConfig, seed: int, kind: str, demo_files: Sequence
     from .train.stages import checkpoint_done, pretrain_unimanual, untrained_unimanual
     path = stage1_path(cfg, seed, kind)
     if checkpoint_done(path, cfg.pretrain_steps):   # resumed: the checkpoint keeps final_loss and rows
-        from .train.checkpoint import load_checkpoint
+        from .checkpoint import load_checkpoint
         extra = load_checkpoint(path).get("extra") or {}
         out = {"seed": seed, "kind": kind, "cached": True}
         out.update({k: extra[k] for k in ("final_loss", "rows") if extra.get(k) is not None})
@@ -291,7 +288,7 @@ def stage2_done(cfg: ExperimentConfig, seed: int, n: int) -> bool:
 
 def run_stage2_cell(cfg: ExperimentConfig, seed: int, n: int, demo_files: Sequence[str]) -> Dict:
     from .train.data import first_demos_per_task, load_samples
-    from .train.stages import load_policy
+    from .policies.trained import load_policy
     from .train.transfer import run_stage2
     out = stage2_dir(cfg, seed, n)
     if stage2_done(cfg, seed, n):
@@ -337,7 +334,7 @@ def eval_signature(cfg: ExperimentConfig, method: str, task: str) -> str:
     cached record with another signature (or none) is evaluated again, so changing e.g.
     ``--ee-weight`` or ``--episodes`` in the same ``--out`` never returns stale numbers."""
     import hashlib
-    from .eval.models import SANDBOX_COORDINATION
+    from .modelset import SANDBOX_COORDINATION
     what = {"options": asdict(cfg.method_options()), "seeds": list(cfg.eval_seeds(task)), "method": method,
             "max_keyposes": cfg.max_keyposes, "kind": cfg.kind, "coordination": dict(SANDBOX_COORDINATION)}
     return hashlib.sha256(json.dumps(what, sort_keys=True, default=str).encode()).hexdigest()[:16]
@@ -357,7 +354,7 @@ def _read_eval_record(store, key: str, signature: str) -> Optional[Dict]:
 
 def run_eval_cell(cfg: ExperimentConfig, seed: int, n: int, method: str, task: str) -> Dict:
     from .eval.methods import build_actor
-    from .eval.models import ModelSet
+    from .modelset import ModelSet
     from .eval.rollout import evaluate_actor, record_from_episodes
     store, key = artefact_store(cfg), eval_key(seed, n, method, task)
     signature = eval_signature(cfg, method, task)
@@ -379,30 +376,6 @@ def run_eval_cell(cfg: ExperimentConfig, seed: int, n: int, method: str, task: s
     rec["signature"] = signature
     store.write_bytes(key, json.dumps(rec).encode())
     return rec
-
-
-def run_setup(setup: Sequence[str]) -> None:
-    """Import each "module" / "module:function" of ``setup`` and call the function."""
-    import importlib
-    for entry in setup:
-        module, _, func = str(entry).partition(":")
-        try:
-            mod = importlib.import_module(module)
-        except ImportError as e:
-            raise ValueError(f"setup: cannot import {module!r} ({e})") from None
-        if func:
-            fn = getattr(mod, func, None)
-            if not callable(fn):
-                raise ValueError(f"setup: {module!r} has no function {func!r}")
-            fn()
-
-
-def _init_worker(setup: Sequence[str]):
-    import torch
-    from .eval import models
-    torch.set_num_threads(1)
-    models.COMPOSE_PARALLEL = False   # one core per worker: no helper thread in composed fields
-    run_setup(setup)
 
 
 # ---------------------------------------------------------------------- work graph
@@ -446,7 +419,7 @@ def unit_cost_s(cfg: ExperimentConfig, phase: str, count: int = 0, method: str =
         calib = c["calibration_s"] if cfg.stage2(0).calibrate else 0.0
         return c["unit_overhead_s"] + c["train_step_s"] * _train_scale(cfg) * _stage2_steps(cfg) + calib
     if phase == "eval":
-        factor = c["adaptive_factor"] if method in ("full_alg1", "full_alg2") else 1.0
+        factor = c["adaptive_factor"] if method_registry.get(method).algorithm else 1.0
         return c["unit_overhead_s"] + EVAL_EPISODE_S.get(task, c["eval_episode_s"]) * factor * cfg.episodes
     raise ValueError(f"phase: expected collect|stage1|stage2|eval, got {phase!r}")
 
@@ -587,7 +560,7 @@ def run_experiment(cfg: ExperimentConfig, log: Callable[[str], None] = print, ti
     progress = Progress(graph, todo, cfg.progress, log, {k: summary(v) for k, v in lines.items()}, done)
     backend = "ray" if cfg.backend == "ray" else ("serial" if cfg.workers <= 1 or len(todo) <= 1 else "process")
     try:
-        results = execute(graph, backend, cfg.workers, done=done, on_done=progress.done, initializer=_init_worker,
+        results = execute(graph, backend, cfg.workers, done=done, on_done=progress.done, initializer=init_single_core_worker,
                           initargs=(list(cfg.setup),), ray_address=cfg.ray_address)
     finally:
         progress.close()
@@ -620,7 +593,7 @@ def add_arguments(p: argparse.ArgumentParser, defaults: Optional[ExperimentConfi
     p.add_argument("--seeds", type=int, default=len(d["seeds"]), help="number of training seeds (0..S-1)")
     p.add_argument("--episodes", type=int, default=d["episodes"], help="evaluation episodes per task and seed")
     p.add_argument("--methods", type=_str_list, default=d["methods"],
-                   help=f"comma-separated: {','.join(ALL_METHODS)}, or full[L+R] (kind swap, e.g. full[ddpm+flow])")
+                   help=f"comma-separated: {method_registry.describe_valid()} (kind swap, e.g. full[ddpm+flow])")
     p.add_argument("--kind", default=d["kind"], choices=["flow", "ddpm", "ddim"], help="arm/joint policy kind")
     p.add_argument("--workers", type=int, default=d["workers"],
                    help="worker processes (backend ray without --ray-address: CPUs of the local cluster)")

@@ -13,6 +13,7 @@ from typing import Optional, Sequence, Union
 import numpy as np
 
 from . import _core, assets
+from ._validate import vector
 
 _k = _core.kinematics
 
@@ -59,20 +60,6 @@ _IK_OPTIONS = (
 
 #: Caps of Chain.ik's integer options (C++ int / uint64 ranges; more iterations than this never help).
 _IK_INT_CAPS = {"max_iterations": 100_000, "num_restarts": 10_000, "seed": 2 ** 64 - 1}
-
-
-def _vector(x, n: int, name: str) -> np.ndarray:
-    """Shape check only: finiteness is checked by the C++ core (ValueError "<name>: expected finite ...")."""
-    try:
-        raw = np.asarray(x)
-        if raw.dtype.kind not in "biuf":
-            raise TypeError(f"dtype {raw.dtype}")
-        a = np.asarray(raw, dtype=np.float64)
-    except (TypeError, ValueError) as e:
-        raise ValueError(f"{name}: expected {n} real numbers, got {type(x).__name__}") from e
-    if a.shape != (n,):
-        raise ValueError(f"{name}: expected shape ({n},), got {a.shape}")
-    return a
 
 
 def _pose(x, name: str) -> np.ndarray:
@@ -207,7 +194,7 @@ class Chain:
 
     # ------------------------------------------------------------ kinematics
     def _q(self, q, name: str = "q") -> np.ndarray:
-        return _vector(q, self._c.num_joints, name)
+        return vector(name, q, self._c.num_joints)
 
     def forward(self, q) -> np.ndarray:
         """(4, 4) world pose of the tip link at joint values q (n,)."""
@@ -229,7 +216,7 @@ class Chain:
     def point_jacobian(self, q, link: Union[str, int], point_world) -> np.ndarray:
         """(3, n) world-frame Jacobian of a point rigidly attached to ``link`` (name or index),
         given in world coordinates (3,) at configuration q."""
-        p = _vector(point_world, 3, "point_world")
+        p = vector("point_world", point_world, 3)
         if not np.all(np.isfinite(p)):
             raise ValueError(f"point_world: expected finite values (found NaN or Inf), got {p.tolist()}")
         return np.asarray(self._c.point_jacobian(self._q(q), self.link_index(link), p))
@@ -345,7 +332,7 @@ def panda(arm: str = "left", tip: str = "panda_grasptarget", urdf: Optional[str]
 
 def segment_distance(p0, p1, q0, q1):
     """Closest points of segments p0-p1 and q0-q1 (each (3,)): (distance, s, t, point_a, point_b)."""
-    args = [_vector(v, 3, n) for v, n in ((p0, "p0"), (p1, "p1"), (q0, "q0"), (q1, "q1"))]
+    args = [vector(n, v, 3) for v, n in ((p0, "p0"), (p1, "p1"), (q0, "q0"), (q1, "q1"))]
     d, s, t, pa, pb = _k.segment_distance(*args)
     return float(d), float(s), float(t), np.asarray(pa), np.asarray(pb)
 

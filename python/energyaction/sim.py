@@ -36,6 +36,7 @@ from typing import Dict, List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from . import _core, assets, render
+from ._validate import vector
 
 _s = _core.sim
 
@@ -111,19 +112,6 @@ def decode_segmentation_id(segmentation_id: int) -> Tuple[int, int]:
 
 
 # ------------------------------------------------------------------ argument helpers
-def _vec(x, n: int, name: str) -> np.ndarray:
-    """Shape check only; the C++ core checks finiteness (ValueError "<name>: expected finite ...")."""
-    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,):
-        return x
-    try:
-        a = np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError) as e:
-        raise ValueError(f"{name}: expected {n} numbers, got {type(x).__name__}") from e
-    if a.shape != (n,):
-        raise ValueError(f"{name}: expected shape ({n},), got {a.shape}")
-    return a
-
-
 def _per_joint(x, n: int, name: str) -> np.ndarray:
     """(n,) values; a scalar is repeated n times."""
     if np.ndim(x) == 0:
@@ -131,7 +119,7 @@ def _per_joint(x, n: int, name: str) -> np.ndarray:
             x = np.full(n, float(x))
         except (TypeError, ValueError) as e:
             raise ValueError(f"{name}: expected a number or {n} numbers, got {type(x).__name__}") from e
-    return _vec(x, n, name)
+    return vector(name, x, n)
 
 
 def _optional(x, n: int, name: str) -> np.ndarray:
@@ -144,7 +132,7 @@ def _scene_options(kwargs: dict) -> "_s.SceneOptions":
     for k, v in kwargs.items():
         if k not in _SCENE_OPTIONS:
             raise TypeError(f"unexpected scene option {k!r}; expected one of {', '.join(_SCENE_OPTIONS)}")
-        setattr(o, k, _vec(v, 3, k) if k == "gravity" else v)
+        setattr(o, k, vector(k, v, 3) if k == "gravity" else v)
     o.validate()
     return o
 
@@ -267,8 +255,8 @@ class Scene:
         path = os.fspath(urdf_path)
         if not os.path.isfile(path):
             raise FileNotFoundError(f"urdf_path: {path}: file not found")
-        return self._c.load_urdf(urdf_path=path, position=_vec(position, 3, "position"),
-                                 orientation=_vec(orientation, 4, "orientation"), fixed_base=bool(fixed_base),
+        return self._c.load_urdf(urdf_path=path, position=vector("position", position, 3),
+                                 orientation=vector("orientation", orientation, 4), fixed_base=bool(fixed_base),
                                  self_collision=bool(self_collision), name=str(name),
                                  merge_fixed_links=bool(merge_fixed_links))
 
@@ -279,7 +267,7 @@ class Scene:
 
     @staticmethod
     def _object_kwargs(mass, rgba, name, contact) -> dict:
-        kw = dict(mass=_num("mass", mass), rgba=_vec(rgba, 4, "rgba"), name=str(name))
+        kw = dict(mass=_num("mass", mass), rgba=vector("rgba", rgba, 4), name=str(name))
         kw.update(_params_dict(_contact_params({**_OBJECT_CONTACT, **contact})))
         return kw
 
@@ -289,31 +277,31 @@ class Scene:
         lateral_friction (0.5), spinning_friction (0 m), rolling_friction (0.001 m; keeps lying
         cylinders/capsules from creeping into rolling), restitution (0), contact_stiffness (0 =
         rigid, N/m), contact_damping (N·s/m), friction_anchor (False). Returns the body id."""
-        return self._c.add_box(size=_vec(size, 3, "size"), position=_vec(position, 3, "position"),
-                               orientation=_vec(orientation, 4, "orientation"),
+        return self._c.add_box(size=vector("size", size, 3), position=vector("position", position, 3),
+                               orientation=vector("orientation", orientation, 4),
                                **self._object_kwargs(mass, rgba, name, contact))
 
     def add_sphere(self, radius: float, position, orientation=(0.0, 0.0, 0.0, 1.0), *, mass: float = 0.1,
                    rgba=(0.8, 0.3, 0.2, 1.0), name: str = "", **contact) -> int:
         """Free sphere of ``radius`` (m). See :meth:`add_box` for the keywords."""
-        return self._c.add_sphere(radius=_num("radius", radius), position=_vec(position, 3, "position"),
-                                  orientation=_vec(orientation, 4, "orientation"),
+        return self._c.add_sphere(radius=_num("radius", radius), position=vector("position", position, 3),
+                                  orientation=vector("orientation", orientation, 4),
                                   **self._object_kwargs(mass, rgba, name, contact))
 
     def add_cylinder(self, radius: float, length: float, position, orientation=(0.0, 0.0, 0.0, 1.0), *,
                      mass: float = 0.1, rgba=(0.8, 0.3, 0.2, 1.0), name: str = "", **contact) -> int:
         """Free cylinder along its local z (radius, full length in m). See :meth:`add_box`."""
         return self._c.add_cylinder(radius=_num("radius", radius), length=_num("length", length),
-                                    position=_vec(position, 3, "position"),
-                                    orientation=_vec(orientation, 4, "orientation"),
+                                    position=vector("position", position, 3),
+                                    orientation=vector("orientation", orientation, 4),
                                     **self._object_kwargs(mass, rgba, name, contact))
 
     def add_capsule(self, radius: float, length: float, position, orientation=(0.0, 0.0, 0.0, 1.0), *,
                     mass: float = 0.1, rgba=(0.8, 0.3, 0.2, 1.0), name: str = "", **contact) -> int:
         """Free capsule along its local z; ``length`` = cylindrical part between the cap centres (m)."""
         return self._c.add_capsule(radius=_num("radius", radius), length=_num("length", length),
-                                   position=_vec(position, 3, "position"),
-                                   orientation=_vec(orientation, 4, "orientation"),
+                                   position=vector("position", position, 3),
+                                   orientation=vector("orientation", orientation, 4),
                                    **self._object_kwargs(mass, rgba, name, contact))
 
     def add_mesh(self, mesh_path: Union[str, os.PathLike], position, orientation=(0.0, 0.0, 0.0, 1.0), *,
@@ -323,8 +311,8 @@ class Scene:
         path = os.fspath(mesh_path)
         if not os.path.isfile(path):
             raise FileNotFoundError(f"mesh_path: {path}: file not found")
-        return self._c.add_mesh(mesh_path=path, scale=_vec(scale, 3, "scale"), position=_vec(position, 3, "position"),
-                                orientation=_vec(orientation, 4, "orientation"),
+        return self._c.add_mesh(mesh_path=path, scale=vector("scale", scale, 3), position=vector("position", position, 3),
+                                orientation=vector("orientation", orientation, 4),
                                 **self._object_kwargs(mass, rgba, name, contact))
 
     def remove_body(self, body_id: int) -> None:
@@ -403,8 +391,8 @@ class Scene:
         """Teleport all joints (num_joints,); velocities default to 0. Position-controlled joints
         hold the new position."""
         n = self.num_joints(body_id)
-        self._c.set_joint_positions(body_id=int(body_id), positions=_vec(positions, n, "positions"),
-                                    velocities=np.zeros(0) if velocities is None else _vec(velocities, n, "velocities"))
+        self._c.set_joint_positions(body_id=int(body_id), positions=vector("positions", positions, n),
+                                    velocities=np.zeros(0) if velocities is None else vector("velocities", velocities, n))
 
     def base_pose(self, body_id: int) -> np.ndarray:
         """World pose (4, 4) of the base link frame."""
@@ -412,16 +400,16 @@ class Scene:
 
     def set_base_pose(self, body_id: int, position, orientation=(0.0, 0.0, 0.0, 1.0)) -> None:
         """Teleport the base (position (3,) m, orientation (4,) xyzw); velocities are kept."""
-        self._c.set_base_pose(body_id=int(body_id), position=_vec(position, 3, "position"),
-                              orientation=_vec(orientation, 4, "orientation"))
+        self._c.set_base_pose(body_id=int(body_id), position=vector("position", position, 3),
+                              orientation=vector("orientation", orientation, 4))
 
     def base_velocity(self, body_id: int) -> np.ndarray:
         """(6,) [linear velocity of the base COM (m/s); angular velocity (rad/s)], world frame."""
         return np.asarray(self._c.base_velocity(body_id=int(body_id)))
 
     def set_base_velocity(self, body_id: int, linear=(0.0, 0.0, 0.0), angular=(0.0, 0.0, 0.0)) -> None:
-        self._c.set_base_velocity(body_id=int(body_id), linear=_vec(linear, 3, "linear"),
-                                  angular=_vec(angular, 3, "angular"))
+        self._c.set_base_velocity(body_id=int(body_id), linear=vector("linear", linear, 3),
+                                  angular=vector("angular", angular, 3))
 
     def link_pose(self, body_id: int, link: LinkRef) -> np.ndarray:
         """World pose (4, 4) of a link frame (URDF frame; -1 = base)."""
@@ -489,7 +477,7 @@ class Scene:
     def apply_external_force(self, body_id: int, link: LinkRef, force, position) -> None:
         """World force (3,) N at world point ``position`` (3,) on ``link`` for the next step only."""
         self._c.apply_external_force(body_id=int(body_id), link=self.link_index(body_id, link),
-                                     force=_vec(force, 3, "force"), position=_vec(position, 3, "position"))
+                                     force=vector("force", force, 3), position=vector("position", position, 3))
 
     # ---------------------------------------------------------------- contact material
     def contact_params(self, body_id: int, link: LinkRef = -1) -> Dict[str, float]:
@@ -508,7 +496,7 @@ class Scene:
     def set_rgba(self, body_id: int, rgba, link: Optional[LinkRef] = None) -> None:
         """Colour (4,) in [0, 1] of ``link``'s visuals (None = all links)."""
         l = _s.ANY_LINK if link is None else self.link_index(body_id, link)
-        self._c.set_rgba(body_id=int(body_id), link=l, rgba=_vec(rgba, 4, "rgba"))
+        self._c.set_rgba(body_id=int(body_id), link=l, rgba=vector("rgba", rgba, 4))
 
     # ---------------------------------------------------------------- stepping, contacts
     def step(self, num_steps: int = 1) -> None:
@@ -811,11 +799,11 @@ class Arm:
 
     def set_joint_positions(self, q) -> None:
         """Teleport the arm joints (7,) rad; the targets follow, the gripper command is kept."""
-        self._c.set_joint_positions(q=_vec(q, 7, "q"))
+        self._c.set_joint_positions(q=vector("q", q, 7))
 
     def set_joint_targets(self, q, qd=None) -> None:
         """Position targets (7,) rad with optional feed-forward velocities (7,) rad/s."""
-        self._c.set_joint_targets(_vec(q, 7, "q"), _ZERO7 if qd is None else _vec(qd, 7, "qd"))
+        self._c.set_joint_targets(vector("q", q, 7), _ZERO7 if qd is None else vector("qd", qd, 7))
 
     def joint_targets(self) -> np.ndarray:
         return np.asarray(self._c.joint_targets())
@@ -902,11 +890,11 @@ class DualPandaScene:
         o.urdf_path = self._urdf_path
         o.scene = _scene_options(scene_options)
         o.with_table = bool(with_table)
-        o.table_size = _vec(table_size, 3, "table_size")
-        o.table_center_xy = _vec(table_center_xy, 2, "table_center_xy")
+        o.table_size = vector("table_size", table_size, 3)
+        o.table_center_xy = vector("table_center_xy", table_center_xy, 2)
         o.table_contact = _contact_params({"lateral_friction": table_friction})
         if home is not None:
-            o.home = _vec(home, 7, "home")
+            o.home = vector("home", home, 7)
         o.arm_position_gain = _num("arm_position_gain", arm_position_gain)
         o.arm_velocity_gain = _num("arm_velocity_gain", arm_velocity_gain)
         o.gripper_force = _num("gripper_force", gripper_force)

@@ -187,7 +187,7 @@ def test_demo_reader(offset, data, truncate):
 
 def _checkpoint_bytes():
     import torch
-    from energyaction.train.checkpoint import save_checkpoint
+    from energyaction.checkpoint import save_checkpoint
     path = os.path.join(_DEMO_DIR, "c.pt")
     save_checkpoint(path, kind="policy", step=1, config={"a": [1, 2]},
                     model={"w": torch.arange(256, dtype=torch.float32)}, extra={"final_loss": 0.5})
@@ -201,7 +201,7 @@ _CK_BYTES = _checkpoint_bytes()
 @given(offset=st.integers(0, len(_CK_BYTES) - 1), data=st.binary(min_size=1, max_size=32))
 def test_checkpoint_reader(offset, data):
     import torch
-    from energyaction.train.checkpoint import CheckpointError, load_checkpoint
+    from energyaction.checkpoint import CheckpointError, load_checkpoint
     raw = bytearray(_CK_BYTES)
     raw[offset:offset + len(data)] = data
     path = os.path.join(_DEMO_DIR, "bad.pt")

@@ -7,7 +7,8 @@ import pytest
 import torch
 
 from energyaction import cli
-from energyaction.config import dataclass_from_mapping, load_experiment_config, read_config_file
+from energyaction.config import dataclass_from_mapping, read_config_file
+from energyaction.experiment import load_experiment_config
 from energyaction.experiment import ExperimentConfig, config_from_args
 
 TOML = """

@@ -210,10 +210,11 @@ def test_total_energy_and_guided_field(chains):
         g.evaluate(x0, 0.5, np.zeros((16, 3)))
 
 
-def test_energy_aware_samplers_are_exposed_in_denoise():
-    assert dn.sample_adaptive is energy.sample_adaptive
-    assert dn.sample_early_stop is energy.sample_early_stop
-    assert dn.calibrate_thresholds is energy.calibrate_thresholds
+def test_energy_aware_samplers_live_on_the_energy_side_only():
+    """Algorithms 1-2 need the total energy: energy.sample_adaptive & co., no second name in denoise."""
+    for name in ("sample_adaptive", "sample_early_stop", "calibrate_thresholds", "adaptive_step_count"):
+        assert callable(getattr(energy, name))
+        assert not hasattr(dn, name), name
 
 
 def test_hand_capsule_mode_sees_hand_clearance_not_tcp_distance(chains):
@@ -247,3 +248,17 @@ def test_gamma_schedule_fixed_weights_are_validated_and_kept():
     for bad in ((1, 2), (0, 0, 0, 0, -1.0, 0), (0, 0, 0, 0, np.nan, 0), "abcdef"):
         with pytest.raises(ValueError, match=r"^fixed_weights: expected 6 finite values >= 0"):
             energy.GammaSchedule(fixed_weights=bad)
+
+
+def test_parameter_defaults_have_one_source():
+    """CoordinationParams / GammaSchedule: the same fields as the C++ structs, defaults read from them."""
+    import dataclasses
+    from energyaction import _core
+    for py_cls, core_cls in ((energy.CoordinationParams, _core.energy.CoordinationParams),
+                             (energy.GammaSchedule, _core.energy.GammaSchedule)):
+        core = core_cls()
+        core_fields = {a for a in dir(core) if not a.startswith("_") and not callable(getattr(core, a))}
+        assert {f.name for f in dataclasses.fields(py_cls)} == core_fields, py_cls
+        for f in dataclasses.fields(py_cls):
+            want = getattr(core, f.name)
+            assert getattr(py_cls(), f.name) == (tuple(want) if isinstance(want, list) else want), f.name

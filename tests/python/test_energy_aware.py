@@ -72,20 +72,20 @@ def test_k_min_floors_both_algorithms(setup):
         energy.adaptive_step_count(1.0, k_max=5, k_min=0)
     comp, total, _, _ = setup
     cond, ecd = observations(setup, 12, 4)
-    easy = dn.sample_adaptive(comp, total, cond=cond, energy_cond=ecd, tau_low=1e12, tau_high=1e12, k_max=8, k_min=4)
+    easy = energy.sample_adaptive(comp, total, cond=cond, energy_cond=ecd, tau_low=1e12, tau_high=1e12, k_max=8, k_min=4)
     np.testing.assert_array_equal(easy.steps, 4)
     np.testing.assert_allclose(easy.samples, dn.sample_flow(comp, 4, cond=cond).samples, atol=1e-12)
-    stop = dn.sample_early_stop(comp, total, cond=cond, energy_cond=ecd, tau_low=1e12, k_max=8, k_min=3)
+    stop = energy.sample_early_stop(comp, total, cond=cond, energy_cond=ecd, tau_low=1e12, k_max=8, k_min=3)
     np.testing.assert_array_equal(stop.steps, 3)
     with pytest.raises(ValueError, match=r"^k_min:"):
-        dn.sample_early_stop(comp, total, cond=cond, energy_cond=ecd, tau_low=1.0, k_max=4, k_min=5)
+        energy.sample_early_stop(comp, total, cond=cond, energy_cond=ecd, tau_low=1.0, k_max=4, k_min=5)
 
 
 def test_adaptive_sampler_maps_energies_to_steps(setup):
     comp, total, _, _ = setup
     cond, ecd = observations(setup, 24, 1)
-    cal = dn.calibrate_thresholds(comp, total, cond, ecd, q_low=0.3, q_high=0.7)
-    r = dn.sample_adaptive(comp, total, cond=cond, energy_cond=ecd, seed=3, tau_low=cal.tau_low,
+    cal = energy.calibrate_thresholds(comp, total, cond, ecd, q_low=0.3, q_high=0.7)
+    r = energy.sample_adaptive(comp, total, cond=cond, energy_cond=ecd, seed=3, tau_low=cal.tau_low,
                            tau_high=cal.tau_high, k_max=5)
     assert isinstance(r, energy.EnergyAwareResult)
     e0 = np.array([t[0] for t in r.energy_trace])
@@ -106,15 +106,15 @@ def test_adaptive_sampler_maps_energies_to_steps(setup):
 def test_early_stop_bounds_and_linear_cost(setup):
     comp, total, _, _ = setup
     cond, ecd = observations(setup, 20, 2)
-    easy = dn.sample_early_stop(comp, total, cond=cond, energy_cond=ecd, tau_low=1e12, k_max=5)
+    easy = energy.sample_early_stop(comp, total, cond=cond, energy_cond=ecd, tau_low=1e12, k_max=5)
     np.testing.assert_array_equal(easy.steps, 1)
     assert easy.batched_field_calls == 1
-    hard = dn.sample_early_stop(comp, total, cond=cond, energy_cond=ecd, tau_low=-1e300, k_max=5)
+    hard = energy.sample_early_stop(comp, total, cond=cond, energy_cond=ecd, tau_low=-1e300, k_max=5)
     np.testing.assert_array_equal(hard.steps, 5)
     np.testing.assert_allclose(hard.samples, dn.sample_flow(comp, 5, cond=cond).samples, atol=1e-12)
     all_e = np.concatenate(hard.energy_trace)
     for k_max in (2, 5, 9):
-        r = dn.sample_early_stop(comp, total, cond=cond, energy_cond=ecd, tau_low=float(np.quantile(all_e, 0.5)),
+        r = energy.sample_early_stop(comp, total, cond=cond, energy_cond=ecd, tau_low=float(np.quantile(all_e, 0.5)),
                                  k_max=k_max)
         assert r.steps.max() <= k_max and r.steps.min() >= 1
         np.testing.assert_array_equal(r.field_evaluations, r.steps)
@@ -127,36 +127,26 @@ def test_early_stop_bounds_and_linear_cost(setup):
 def test_calibrate_thresholds_quantiles(setup):
     comp, total, _, _ = setup
     cond, ecd = observations(setup, 30, 5)
-    cal = dn.calibrate_thresholds(comp, total, cond, ecd, samples_per_observation=2, seed=9)
+    cal = energy.calibrate_thresholds(comp, total, cond, ecd, samples_per_observation=2, seed=9)
     assert cal.energies.shape == (60,)
     assert cal.tau_low == pytest.approx(np.quantile(cal.energies, 0.5), rel=1e-12)
     assert cal.tau_high == pytest.approx(np.quantile(cal.energies, 0.9), rel=1e-12)
-    cal2 = dn.calibrate_thresholds(comp, total, cond, ecd, samples_per_observation=2, seed=9, q_low=0.25, q_high=0.75)
+    cal2 = energy.calibrate_thresholds(comp, total, cond, ecd, samples_per_observation=2, seed=9, q_low=0.25, q_high=0.75)
     assert cal2.tau_low == pytest.approx(np.quantile(cal.energies, 0.25), rel=1e-12)
     assert energy.quantile([4, 1, 3, 2], 0.9) == pytest.approx(np.quantile([4, 1, 3, 2], 0.9))
     with pytest.raises(ValueError, match=r"^q_high:"):
-        dn.calibrate_thresholds(comp, total, cond, ecd, q_low=0.9, q_high=0.5)
+        energy.calibrate_thresholds(comp, total, cond, ecd, q_low=0.9, q_high=0.5)
     with pytest.raises(ValueError, match=r"^energy_cond: required"):
-        dn.calibrate_thresholds(comp, total, cond)
+        energy.calibrate_thresholds(comp, total, cond)
 
 
 def test_guided_field_with_energy_aware_sampler_uses_cond_as_energy_cond(setup):
     comp, total, history, joints = setup
     cond, ecd = observations(setup, 6, 7)
     guided = energy.GuidedField(comp, total.coordination)
-    r = dn.sample_early_stop(guided, total, cond=ecd, tau_low=-1e300, k_max=3)  # energy_cond defaults to cond
+    r = energy.sample_early_stop(guided, total, cond=ecd, tau_low=-1e300, k_max=3)  # energy_cond defaults to cond
     assert r.samples.shape == (6, 20)
     with pytest.raises(ValueError, match=r"^energy_cond: required"):
-        dn.sample_adaptive(comp, total, cond=cond)
+        energy.sample_adaptive(comp, total, cond=cond)
     with pytest.raises(ValueError, match=r"^energy:"):
-        dn.sample_adaptive(comp, "total", cond=cond)
-
-
-def test_energy_aware_names_reachable_from_denoise_without_importing_energy():
-    import subprocess
-    import sys
-
-    code = ("import energyaction.denoise as d; import sys; "
-            "assert 'energyaction.energy' not in sys.modules; "
-            "f = d.sample_adaptive; import energyaction.energy as e; assert f is e.sample_adaptive")
-    subprocess.run([sys.executable, "-c", code], check=True)
+        energy.sample_adaptive(comp, "total", cond=cond)

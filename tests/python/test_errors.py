@@ -16,7 +16,7 @@ import torch
 
 import energyaction
 from energyaction import denoise, energy, kinematics, nn, sim
-from energyaction.train import checkpoint as ck
+from energyaction import checkpoint as ck
 
 FileFormatError = energyaction.FileFormatError
 
@@ -181,7 +181,7 @@ def test_stage2_manifest_detects_modified_files(tmp_path):
     (folder / "calibration.json").write_text(json.dumps({"tau_low": 2.0}))
     with pytest.raises(ck.CheckpointError, match=r"calibration\.json: content hash mismatch"):
         ck.verify_manifest(folder)
-    from energyaction.eval.models import ModelSet
+    from energyaction.modelset import ModelSet
     with pytest.raises(ck.CheckpointError, match=r"calibration\.json"):
         ModelSet.load(folder)
     (folder / "calibration.json").write_text('{"tau_lo')

@@ -64,7 +64,7 @@ def test_expert_trained_unimanual_policy_reaches_stated_success(study):
     from energyaction.envs import make_env
     from energyaction.eval.methods import UnimanualActor
     from energyaction.eval.rollout import evaluate_actor
-    from energyaction.train.stages import load_policy
+    from energyaction.policies.trained import load_policy
     cfg, _ = study
     actor = UnimanualActor(load_policy(stage1_path(cfg, 0, "flow")))
     eps = evaluate_actor(lambda: make_env("synthetic_pick"), actor, range(5000, 5020))
@@ -113,6 +113,31 @@ def test_cli_eval_command(study, tmp_path, capsys):
     assert meta["coordination"] == {"d_ee": 0.001, "d_joint": 0.001}
 
 
+def test_a_registered_method_is_evaluated_end_to_end(study):
+    """A MethodSpec registered by a user reaches the actor builder, the evaluation and the table."""
+    from energyaction import methods
+    from energyaction.eval import evaluate
+    from energyaction.eval.methods import MethodOptions, build_actor
+    from energyaction.experiment import stage2_dir
+    from energyaction.modelset import ModelSet
+    cfg, _ = study
+    methods.register(methods.MethodSpec("ecompose_ee", "E-Compose + ee only", "guided", terms=("ee",)))
+    try:
+        folder = stage2_dir(cfg, 0, 10)
+        models = ModelSet.load(folder)
+        opts = MethodOptions()
+        actor = build_actor("ecompose_ee", models, opts)
+        assert actor.field is models.guided(("ee",), opts.learned_weights, opts.gamma_max, opts.ee_weight,
+                                            opts.prior_until)
+        assert actor.field is not models.guided(learned=opts.learned_weights, gamma_max=opts.gamma_max,
+                                                ee_weight=opts.ee_weight, prior_until=opts.prior_until)
+        summary = evaluate(folder, methods=["ecompose_ee", "full"], tasks=["synthetic_bimanual_pick"], episodes=2)
+        assert "E-Compose + ee only" in summary["markdown"]
+        assert [r["method"] for r in summary["records"]] == ["ecompose_ee", "full"]
+    finally:
+        methods.unregister("ecompose_ee")
+
+
 @pytest.mark.slow
 def test_process_parallel_run_equals_serial_run(tmp_path):
     """workers=2 (spawned processes, setup hook registers the stand-in tasks) gives the same
@@ -141,8 +166,7 @@ def test_worker_processes_compose_without_helper_thread(monkeypatch, tmp_path):
     """Experiment workers own one core each: their ModelSet builds composed fields with parallel=False."""
     import numpy as np
     from energyaction import denoise
-    from energyaction import experiment as experiment_module
-    from energyaction.eval import models as models_module
+    from energyaction import modelset as models_module
 
     class Exported:
         def __init__(self, seed):
@@ -157,7 +181,7 @@ def test_worker_processes_compose_without_helper_thread(monkeypatch, tmp_path):
     import torch
     threads = torch.get_num_threads()
     try:
-        experiment_module._init_worker([])
+        models_module.init_single_core_worker([])
     finally:
         torch.set_num_threads(threads)
     assert models_module.COMPOSE_PARALLEL is False
@@ -172,7 +196,7 @@ def denoise_default_parallel():
 def test_model_set_coordination_overrides(tmp_path):
     """Safety-distance ablations: overrides reach every coordination energy; bad ones fail at load."""
     import pytest as _pytest
-    from energyaction.eval import models as models_module
+    from energyaction import modelset as models_module
 
     ms = models_module.ModelSet(tmp_path, None, None, None, None, None, {}, {"d_ee": 0.001, "d_joint": 0.001})
     params = ms.coordination().params
@@ -188,7 +212,7 @@ def test_sandbox_coordination_and_hand_clearance_guidance_defaults(tmp_path):
     """Training and evaluation energies use the hand-capsule E_ee; the evaluated guided methods give it
     a fixed guidance weight (MethodOptions.ee_weight), 0 restoring the paper's learned-only guidance."""
     import pytest as _pytest
-    from energyaction.eval import models as models_module
+    from energyaction import modelset as models_module
     from energyaction.eval.methods import EE_WEIGHT, MethodOptions
 
     ms = models_module.ModelSet(tmp_path, None, None, None, None, None, {})
@@ -198,7 +222,7 @@ def test_sandbox_coordination_and_hand_clearance_guidance_defaults(tmp_path):
     fixed = models_module.gamma_schedule(0.03, EE_WEIGHT)._to_core().fixed_weights
     assert list(fixed) == [0, 0, 0, 0, EE_WEIGHT, 0]
     assert list(models_module.gamma_schedule(0.03, 0.0)._to_core().fixed_weights) == [0.0] * 6
-    from energyaction.train.coordination import TEMPORAL_TERMS
+    from energyaction.energy import TEMPORAL_TERMS
     calls = []
     ms._get = lambda key, build: calls.append(key)          # record the cache keys, build nothing
     ms.guided(TEMPORAL_TERMS, True, 0.03, EE_WEIGHT)
@@ -213,7 +237,7 @@ def test_sandbox_coordination_and_hand_clearance_guidance_defaults(tmp_path):
 
 def test_energy_aware_floor_and_threshold_quantile_options(tmp_path):
     """Algorithms 1-2 take k_min and a tau_low quantile from the stored calibration quantiles."""
-    from energyaction.eval import models as models_module
+    from energyaction import modelset as models_module
     from energyaction.eval.methods import ALG_K_MIN, MethodOptions
     assert MethodOptions().k_min is None and MethodOptions().effective_k_min == ALG_K_MIN == 30
     assert MethodOptions(k_max=10).effective_k_min == 10          # the default floor is capped at k_max
@@ -240,8 +264,8 @@ def test_no_pretraining_trains_the_arms_from_scratch(tmp_path):
     """unimanual_tasks=[] (paper Fig. 4 at 0 tasks): stage 1 is a fresh initialisation, stage 2
     fits the condition statistics on the bimanual rows and trains both arms."""
     from energyaction import tasks
-    from energyaction.train.checkpoint import load_checkpoint
-    from energyaction.train.stages import load_policy
+    from energyaction.checkpoint import load_checkpoint
+    from energyaction.policies.trained import load_policy
     registered_before = "synthetic_bimanual_pick" in tasks.names()   # the module's study fixture
     register_synthetic_tasks()
     try:
@@ -266,7 +290,7 @@ def test_accuracy_and_sweep_tools(study, tmp_path):
     study's models: more steps integrate better, midpoint counts 2 evaluations per step, sweeps
     are deterministic and the CLIs write their tables."""
     from energyaction.eval import accuracy, sweep
-    from energyaction.eval.models import ModelSet
+    from energyaction.modelset import ModelSet
     from energyaction.experiment import find_demos, stage2_dir
     cfg, _ = study
     register_synthetic_tasks()   # idempotent: an earlier test's setup hook may have unregistered them

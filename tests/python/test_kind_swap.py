@@ -12,7 +12,7 @@ from energyaction import cli, collect, tasks
 from energyaction.eval import evaluate
 from energyaction.eval.landscape import decision_landscape_result
 from energyaction.eval.methods import build_actor
-from energyaction.eval.models import ModelSet, method_kinds, workspace_violation
+from energyaction.modelset import ModelSet, method_kinds, workspace_violation
 from energyaction.train.synthetic import register_synthetic_tasks, unregister_synthetic_tasks
 
 TASK = "synthetic_bimanual_pick"

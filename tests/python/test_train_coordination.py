@@ -5,8 +5,8 @@ import pytest
 import torch
 
 from energyaction.data import DemoReader
-from energyaction.train.coordination import (CoordinationTrainConfig, WeightNetwork, make_candidates,
-                                             masked_weight_network, train_coordination_weights, weight_features)
+from energyaction.policies.weights import WeightNetwork, masked_weight_network, weight_features
+from energyaction.train.coordination import CoordinationTrainConfig, make_candidates, train_coordination_weights
 from energyaction.train.synthetic import write_synthetic_demos
 
 

@@ -9,7 +9,8 @@ from energyaction.policies.features import ObservationLayout
 from energyaction.policies.sampling import sample_policy
 from energyaction.train import TrainConfig
 from energyaction.train.data import encode_arm, first_demos_per_task, load_samples, unimanual_arrays
-from energyaction.train.stages import finetune_arm, load_policy, pretrain_unimanual, train_joint, train_prior
+from energyaction.policies.trained import load_policy
+from energyaction.train.stages import finetune_arm, pretrain_unimanual, train_joint, train_prior
 from energyaction.train.synthetic import write_synthetic_demos
 
 SMALL = {"network": {"hidden": 64, "depth": 2, "time_embed_dim": 16}}

@@ -33,7 +33,7 @@ def test_plot_writes_png_with_sampler_trajectories(parts, tmp_path):
     data = path.read_bytes()
     assert len(data) > 1000 and data[:8] == b"\x89PNG\r\n\x1a\n"
     assert not [p for p in os.listdir(path.parent) if p.startswith(".tmp_")]
-    ea = dn.sample_early_stop(comp, total, energy_cond=cond, tau_low=-1e300, k_max=4, batch_size=2)
+    ea = energy.sample_early_stop(comp, total, energy_cond=cond, tau_low=-1e300, k_max=4, batch_size=2)
     viz.plot_energy_landscape(L, "ee", trajectory=ea, row=0, path=str(tmp_path / "ee.png"), log=True)
     assert (tmp_path / "ee.png").stat().st_size > 1000
     xy = viz.trajectory_coordinates(ea, 1, 9, row=0)

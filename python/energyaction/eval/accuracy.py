@@ -95,7 +95,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p.add_argument("--gamma-max", type=float, default=GAMMA_MAX)
     p.add_argument("--out", default=None, help="write rows as JSON here (and a .md beside it)")
     a = p.parse_args(argv)
-    from .models import ModelSet
+    from ..modelset import ModelSet
     from .report import run_table_tool
 
     def compute():

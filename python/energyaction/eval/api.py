@@ -64,10 +64,12 @@ def evaluate(models_dir, methods: Sequence[str], tasks: Sequence[str], episodes:
     kind: arm kind of the methods without kinds in their name; demos / seed: table labels
     (default: the folder's ``stage2.json``); the other options are :class:`MethodOptions`'."""
     from ..envs import make_env
-    from ..experiment import check_method, evaluation_seeds
+    from ..methods import check_method
+    from .rollout import evaluation_seeds
     from .methods import FLOW_STEPS, MethodOptions, build_actor
-    from .models import ModelSet
-    from .report import atomic_write, summarize, average_over_tasks, markdown_table, write_report
+    from ..modelset import ModelSet
+    from ..data import atomic_write
+    from .report import summarize, average_over_tasks, markdown_table, write_report
     from .rollout import evaluate_actor, record_from_episodes
 
     methods = [check_method(m) for m in methods]

@@ -137,9 +137,9 @@ def markdown(results: Sequence[Dict]) -> str:
 def diagnose(models_dir: str, tasks: Sequence[str], methods: Sequence[str], episodes: int, eval_seed: int) -> List[Dict]:
     """:func:`contact_rows` and :func:`summary` for every (method, task) over ``models_dir``."""
     from ..envs import make_env
-    from ..experiment import evaluation_seeds
+    from .rollout import evaluation_seeds
     from .methods import build_actor
-    from .models import ModelSet
+    from ..modelset import ModelSet
     if int(episodes) < 1:
         raise ValueError(f"episodes: expected >= 1, got {episodes}")
     models = ModelSet.load(models_dir)

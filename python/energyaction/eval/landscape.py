@@ -22,7 +22,7 @@ from ..defaults import GAMMA_MAX
 class LandscapeResult:
     """What :func:`decision_landscape_result` drew. action: (16,) sampled keypose ``[a_L; a_R]``
     (world frame, m); sampler / steps: how it was sampled; outside_workspace: the message of
-    :func:`energyaction.eval.models.workspace_violation` or None."""
+    :func:`energyaction.modelset.workspace_violation` or None."""
 
     path: Path
     action: np.ndarray
@@ -59,7 +59,7 @@ def decision_landscape_result(models_dir, task: str, seed: int, path, kind: str 
     from ..policies.features import observation_batch
     from ..policies.sampling import run_sampler
     from .methods import _BIMANUAL_CODEC, FieldActor, MethodOptions, build_actor
-    from .models import ModelSet, workspace_violation
+    from ..modelset import ModelSet, workspace_violation
 
     if int(resolution) < 2:
         raise ValueError(f"resolution: expected >= 2, got {resolution}")

@@ -1,19 +1,8 @@
-"""Evaluated methods, all built from the same trained weights of one stage-2 run.
+"""The actors of the evaluated methods, all built from the same trained weights of one stage-2 run.
 
-===================  ==========================================================================
-method               what produces the next keypose
-===================  ==========================================================================
-joint                joint bimanual policy trained from scratch on the bimanual demos
-independent          the two fine-tuned arm policies, composed without prior or coordination
-                     (``[v_L(c_L); v_R(c_R)]``: the authors' released behaviour)
-ecompose             composition with the bimanual prior (docs/design.md §3), no coordination
-ecompose_temporal    + coordination guidance with the temporal terms only (vel, acc, jerk, sync)
-ecompose_spatial     + coordination guidance with the spatial terms only (ee, joint)
-full                 + all six terms, learned adaptive weights, fixed steps
-full_alg1            full, Algorithm 1 (steps from the initial energy, K_min = 30, K_max = 50)
-full_alg2            full, Algorithm 2 (early stop, no stop before K_min = 30, K_max = 50)
-full[L+R]            full with arm kinds L and R (paper Table 4; e.g. full[ddpm+flow])
-===================  ==========================================================================
+Which methods exist and what each is made of (field, prior, coordination terms, sampler, arm
+kinds) is the registry :mod:`energyaction.methods`; :func:`build_actor` turns a registered spec
+into an actor over a :class:`~energyaction.modelset.ModelSet`.
 
 Fixed-step methods use the arms' default sampler (flow Euler; DDIM 50; DDPM 100; mixed kinds: the
 kind with the most steps). Flow-Euler step counts come from the held-out sampling measurement
@@ -27,28 +16,28 @@ like the demonstrations' binary gripper states.
 """
 from __future__ import annotations
 
-import re
 import time
 from dataclasses import dataclass
-from typing import Callable, Mapping, Optional
+from typing import Callable, Mapping, Optional, Tuple
 
 import numpy as np
 
-from ..policies.sampling import run_sampler, sampler_for
+from .. import denoise, energy
+from .. import methods as method_registry
 from ..action import LEFT_BASE, RIGHT_BASE, ArmCodec, BimanualCodec
-from .models import ALL_TERMS, SPATIAL_TERMS, TEMPORAL_TERMS, ModelSet, _energy
-
-_BIMANUAL_CODEC = BimanualCodec()
+from ..modelset import ModelSet
+from ..policies.features import observation_batch
+from ..policies.sampling import run_sampler, sampler_for
 from .rollout import Decision
 
-_SWAP = re.compile(r"^full\[(flow|ddpm|ddim)\+(flow|ddpm|ddim)\]$")
+_BIMANUAL_CODEC = BimanualCodec()
 
 #: Defaults of the evaluated methods (one home: energyaction.defaults, where each is explained):
 #: FLOW_STEPS (flow-Euler steps of the fixed-step methods), EE_WEIGHT (fixed guidance weight of the
 #: hand-clearance term; 0 is the paper's guidance), ALG_K_MIN / ALG_TAU_LOW_QUANTILE (Algorithms
 #: 1-2: with K_MIN 1, the paper's, Algorithm 1 lost 28 points on the tuning seeds, 49.3 vs 77.3 %
 #: at 50 fixed steps; with 30 none, 77.3 % at 36.7 steps on average), PRIOR_UNTIL (prior interval).
-from ..defaults import ALG_K_MIN, ALG_TAU_LOW_QUANTILE, EE_WEIGHT, FLOW_STEPS, GAMMA_MAX, PRIOR_UNTIL  # noqa: E402,F401
+from ..defaults import ALG_K_MIN, ALG_TAU_LOW_QUANTILE, EE_WEIGHT, FLOW_STEPS, GAMMA_MAX, PRIOR_UNTIL  # noqa: F401
 
 
 @dataclass(frozen=True)
@@ -110,7 +99,6 @@ def _binarize_grippers(action: np.ndarray) -> np.ndarray:
 
 
 def _obs_batch(obs: Mapping[str, np.ndarray]):
-    from ..policies.features import observation_batch
     o = observation_batch(obs)
     hist = np.asarray(obs["history"], np.float64).reshape(1, 3, 16)
     return o, hist
@@ -127,7 +115,6 @@ class FieldActor:
     schedule: Optional[object] = None
 
     def act(self, obs: Mapping[str, np.ndarray], seed: int) -> Decision:
-        from .. import denoise
         t0 = time.perf_counter()
         o, hist = _obs_batch(obs)
         cond = self.cond_fn(o, hist)
@@ -141,11 +128,13 @@ class FieldActor:
 
 @dataclass
 class EnergyAwareActor:
-    """Algorithm 1 (``adaptive``) or 2 (early stop) on the guided field with ``E_total``."""
+    """Algorithm 1 (``adaptive``) or 2 (early stop) on the guided field over the coordination
+    ``terms`` with ``E_total`` over the same terms."""
 
     models: ModelSet
     algorithm: int
     options: MethodOptions = MethodOptions()
+    terms: Tuple[str, ...] = energy.ALL_TERMS
 
     def __post_init__(self):
         if self.algorithm not in (1, 2):
@@ -155,22 +144,20 @@ class EnergyAwareActor:
         if self.tau_high < self.tau_low:
             raise ValueError(f"tau_high_quantile: gives tau_high {self.tau_high} below tau_low {self.tau_low}")
         self.k_max, self.k_min = int(o.k_max), o.effective_k_min
-        self.field = self.models.guided(learned=o.learned_weights, gamma_max=o.gamma_max, ee_weight=o.ee_weight,
-                                        prior_until=o.prior_until)
-        self.energy = self.models.total_energy(learned=o.learned_weights)
+        self.field = self.models.guided(self.terms, learned=o.learned_weights, gamma_max=o.gamma_max,
+                                        ee_weight=o.ee_weight, prior_until=o.prior_until)
+        self.energy = self.models.total_energy(self.terms, learned=o.learned_weights)
 
     def act(self, obs: Mapping[str, np.ndarray], seed: int) -> Decision:
-        from .. import denoise
         t0 = time.perf_counter()
         o, hist = _obs_batch(obs)
         cond = self.models.guided_cond(o, hist)
         x0 = denoise.standard_normal(1, 20, int(seed))
-        E = _energy()
         if self.algorithm == 1:
-            res = E.sample_adaptive(self.field, self.energy, cond=cond, x0=x0, tau_low=self.tau_low,
+            res = energy.sample_adaptive(self.field, self.energy, cond=cond, x0=x0, tau_low=self.tau_low,
                                     tau_high=self.tau_high, k_max=self.k_max, k_min=self.k_min)
         else:
-            res = E.sample_early_stop(self.field, self.energy, cond=cond, x0=x0, tau_low=self.tau_low,
+            res = energy.sample_early_stop(self.field, self.energy, cond=cond, x0=x0, tau_low=self.tau_low,
                                       k_max=self.k_max, k_min=self.k_min)
         x = np.asarray(res.samples)[0]
         action = _binarize_grippers(_BIMANUAL_CODEC.decode(x))
@@ -201,7 +188,6 @@ class UnimanualActor:
             self.arm = ("left", "right").index(a)
 
     def act(self, obs: Mapping[str, np.ndarray], seed: int) -> Decision:
-        from .. import denoise
         if self.arm is None:
             raise ValueError("arm: unknown acting arm (call reset(info) or pass arm=)")
         t0 = time.perf_counter()
@@ -217,34 +203,28 @@ class UnimanualActor:
 
 
 def build_actor(method: str, models: ModelSet, options: MethodOptions = MethodOptions()):
-    """The actor of ``method`` (see the module table) over ``models``; a kind swap
+    """The actor of ``method`` (a name of :mod:`energyaction.methods`) over ``models``; a kind swap
     ``full[L+R]`` needs models loaded with those kinds (``ModelSet.for_method``), else ValueError."""
+    spec = method_registry.get(method)
     models.check_method(method)
-    arms = [models.left.policy, models.right.policy]
-    sampler, steps, schedule = sampler_for(arms)
-    if sampler == "flow":
-        steps = FLOW_STEPS["independent" if method == "independent" else "composed"]
-    if options.steps is not None:
-        steps = int(options.steps)
-    if method == "joint":
+    if spec.field == "joint":
         if models.joint is None:
-            raise ValueError(f"method 'joint': no joint policy in {models.folder}")
+            raise ValueError(f"method {method!r}: no joint policy in {models.folder}")
         name, k = models.joint.policy.default_sampler()
-        k = FLOW_STEPS["joint"] if name == "flow" else k
+        k = FLOW_STEPS[spec.flow_steps_key] if name == "flow" else k
         k = int(options.steps) if options.steps is not None else k
         sched = models.joint.policy.config.schedule() if name != "flow" else None
         return FieldActor(models.field("joint"), models.joint_cond, name, k, sched)
-    if method in ("independent", "ecompose"):
-        return FieldActor(models.composed(with_prior=method == "ecompose", prior_until=options.prior_until),
+    if spec.algorithm:
+        return EnergyAwareActor(models, spec.algorithm, options, spec.terms)
+    sampler, steps, schedule = sampler_for([models.left.policy, models.right.policy])
+    if sampler == "flow":
+        steps = FLOW_STEPS[spec.flow_steps_key]
+    if options.steps is not None:
+        steps = int(options.steps)
+    if spec.field == "composed":
+        return FieldActor(models.composed(with_prior=spec.prior, prior_until=options.prior_until),
                           models.composed_cond, sampler, steps, schedule)
-    terms = {"ecompose_temporal": TEMPORAL_TERMS, "ecompose_spatial": SPATIAL_TERMS}.get(method, ALL_TERMS)
-    if method in ("ecompose_temporal", "ecompose_spatial", "full") or _SWAP.match(method):
-        return FieldActor(models.guided(terms, options.learned_weights, options.gamma_max, options.ee_weight,
-                                        options.prior_until),
-                          models.guided_cond,
-                          sampler, steps, schedule)
-    if method == "full_alg1":
-        return EnergyAwareActor(models, 1, options)
-    if method == "full_alg2":
-        return EnergyAwareActor(models, 2, options)
-    raise ValueError(f"method: unknown method {method!r}")
+    return FieldActor(models.guided(spec.terms, options.learned_weights, options.gamma_max, options.ee_weight,
+                                    options.prior_until),
+                      models.guided_cond, sampler, steps, schedule)

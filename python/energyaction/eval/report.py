@@ -17,25 +17,33 @@ import io
 import json
 import math
 import sys
-from collections import defaultdict
+from collections import abc, defaultdict
 from pathlib import Path
 from typing import Callable, Dict, Iterable, List, Mapping, Optional, Sequence
 
 import numpy as np
 
-from ..data import atomic_write  # noqa: F401  (re-exported: eval.report.atomic_write)
+from .. import methods as method_registry
+from ..data import atomic_write
 
-#: Display names in table order.
-METHOD_LABELS = {
-    "joint": "Joint policy (scratch)",
-    "independent": "Independent unimanual",
-    "ecompose": "E-Compose",
-    "ecompose_temporal": "E-Compose + temporal",
-    "ecompose_spatial": "E-Compose + spatial",
-    "full": "EnergyAction (fixed steps)",
-    "full_alg1": "EnergyAction + Alg. 1 (adaptive)",
-    "full_alg2": "EnergyAction + Alg. 2 (early stop)",
-}
+class _MethodLabels(abc.Mapping):
+    """Read-only view ``name -> display name`` of the registered methods in table order
+    (:mod:`energyaction.methods`; a method registered later appears here too)."""
+
+    def __getitem__(self, name: str) -> str:
+        if name not in method_registry.names():
+            raise KeyError(name)
+        return method_registry.get(name).label
+
+    def __iter__(self):
+        return iter(method_registry.names())
+
+    def __len__(self) -> int:
+        return len(method_registry.names())
+
+
+#: Display names in table order (the method registry's labels).
+METHOD_LABELS = _MethodLabels()
 
 
 def write_rows(out, rows: Sequence[Mapping], markdown_text: str) -> None:
@@ -65,7 +73,8 @@ def run_table_tool(compute: Callable[[], Sequence[Mapping]], render: Callable[[S
 
 
 def method_label(name: str) -> str:
-    return METHOD_LABELS.get(name, name)
+    """Display name of a method (:func:`energyaction.methods.label`)."""
+    return method_registry.label(name)
 
 
 def _mean_std(values: Sequence[float]):

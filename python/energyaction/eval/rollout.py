@@ -2,10 +2,13 @@
 from __future__ import annotations
 
 import time
+import zlib
 from dataclasses import asdict, dataclass, field
 from typing import Callable, Dict, List, Mapping, Optional, Protocol, Sequence
 
 import numpy as np
+
+from ..collect import episode_seed
 
 
 class Actor(Protocol):
@@ -107,3 +110,10 @@ def timed(fn: Callable, *args, **kwargs):
     t0 = time.perf_counter()
     out = fn(*args, **kwargs)
     return out, 1e3 * (time.perf_counter() - t0)
+
+
+def evaluation_seeds(eval_seed: int, task: str, episodes: int) -> List[int]:
+    """Task seeds of ``episodes`` evaluation episodes of ``task``:
+    ``episode_seed(eval_seed + crc32(task) % 1000, k)``, a stream disjoint from the
+    demonstrations' ``episode_seed(collect_seed, k)``."""
+    return [episode_seed(int(eval_seed) + zlib.crc32(task.encode()) % 1000, k) for k in range(int(episodes))]

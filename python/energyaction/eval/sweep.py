@@ -33,7 +33,7 @@ def run_cell(models_dir: str, method: str, option: str, value, task: str, seeds:
              fixed: Optional[Dict] = None) -> Dict:
     """Evaluate ``method`` with ``option = value`` (and the ``fixed`` options) on ``task`` over ``seeds``."""
     from ..envs import make_env
-    from . import models as M
+    from .. import modelset as M
     from .methods import MethodOptions, build_actor
     from .rollout import evaluate_actor
     chosen = {**(fixed or {}), option: value}
@@ -49,7 +49,7 @@ def run_cell(models_dir: str, method: str, option: str, value, task: str, seeds:
 
 def sweep(models_dir: str, method: str, option: str, values: Sequence, tasks: Sequence[str], episodes: int,
           eval_seed: int, workers: int = 1, fixed: Optional[Dict] = None) -> List[Dict]:
-    from ..experiment import evaluation_seeds
+    from .rollout import evaluation_seeds
     from .methods import MethodOptions
     valid = {f.name for f in fields(MethodOptions)}
     if option not in valid and option not in _COORD:
@@ -61,8 +61,8 @@ def sweep(models_dir: str, method: str, option: str, values: Sequence, tasks: Se
     if workers <= 1:
         return [run_cell(*j) for j in jobs]
     import multiprocessing as mp
-    from ..experiment import _init_worker   # one thread per worker, no helper thread
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
+    from ..modelset import init_single_core_worker   # one thread per worker, no helper thread
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=init_single_core_worker,
                              initargs=([],)) as pool:
         return list(pool.map(run_cell, *zip(*jobs)))
 

@@ -39,7 +39,7 @@ The joint (no-composition) policy uses ``[c_L; c_R]``, the same layout as the co
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Dict, Mapping, Optional
+from typing import Mapping, Optional
 
 import numpy as np
 
@@ -92,10 +92,17 @@ def keypose_features(keypose: np.ndarray, base: np.ndarray) -> np.ndarray:
     return np.concatenate([keypose[..., :3] - base, quat_to_r6(keypose[..., 3:7]), keypose[..., 7:8]], axis=-1)
 
 
-def observation_batch(obs: Mapping[str, np.ndarray]) -> Dict[str, np.ndarray]:
+class ObservationBatch(dict):
+    """A checked, batched observation (:func:`observation_batch`'s result): passing it again
+    returns it unchanged, so one policy decision converts its observation once."""
+
+
+def observation_batch(obs: Mapping[str, np.ndarray]) -> ObservationBatch:
     """Accept one observation, a batch, or ``DemoReader.samples()`` (keys ``obs/<key>``); return
     a batched dict with keys ``object_slots`` (B,S,F), ``object_mask`` (B,S), ``proprio`` (B,2,P),
-    ``task_id`` (B,)."""
+    ``task_id`` (B,). An :class:`ObservationBatch` is returned as it is."""
+    if isinstance(obs, ObservationBatch):
+        return obs
     out = {}
     for key in ("object_slots", "object_mask", "proprio", "task_id"):
         value = obs.get(key, obs.get("obs/" + key))
@@ -112,7 +119,7 @@ def observation_batch(obs: Mapping[str, np.ndarray]) -> Dict[str, np.ndarray]:
         raise ValueError(f"obs['object_mask']: expected shape {out['object_slots'].shape[:2]}, got {out['object_mask'].shape}")
     if out["proprio"].ndim != 3 or out["proprio"].shape[:2] != (b, 2) or out["proprio"].shape[2] < 8:
         raise ValueError(f"obs['proprio']: expected shape (B, 2, P>=8) with B={b}, got {out['proprio'].shape}")
-    return out
+    return ObservationBatch(out)
 
 
 @dataclass(frozen=True)

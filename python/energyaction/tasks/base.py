@@ -26,7 +26,7 @@ import numpy as np
 
 from .geometry import canonical_quat, rotation_6d
 
-__all__ = ["NUM_SLOTS", "OBJECT_TYPES", "SLOT_FEATURES", "PROPRIO_DIM", "ACTION_DIM", "HISTORY_LEN", "ARMS",
+__all__ = ["NUM_SLOTS", "OBJECT_TYPES", "SLOT_FEATURES", "PROPRIO_DIM", "PROPRIO_JOINTS", "ACTION_DIM", "HISTORY_LEN", "ARMS",
            "ObjectState", "ExpertStep", "Task", "slot_array", "validate_action"]
 
 NUM_SLOTS = 10
@@ -38,6 +38,8 @@ OBJECT_TYPES: Tuple[str, ...] = (
 )
 SLOT_FEATURES = 3 + 6 + 3 + len(OBJECT_TYPES)
 PROPRIO_DIM = 8 + 7 + 1
+#: Columns of one arm's proprio row holding its joint positions (7, rad).
+PROPRIO_JOINTS = slice(8, 15)
 ACTION_DIM = 16
 HISTORY_LEN = 3
 ARMS = ("left", "right")
@@ -153,11 +155,6 @@ class Task(abc.ABC):
     def instruction(self) -> str:
         """Language instruction of the current episode."""
         return self._instruction()
-
-    @property
-    def active_arms(self) -> Tuple[str, ...]:
-        """Arms the task uses: ("left",), ("right",) or ("left", "right")."""
-        return ARMS if self.arm == "both" else (self.arm,)
 
     @property
     def history(self) -> np.ndarray:

@@ -66,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if not args.pretrained:
         raise ValueError("--pretrained: stage 2 needs the stage-1 checkpoint(s)")
-    from .stages import load_policy
+    from ..policies.trained import load_policy
     from .transfer import Stage2Config, run_stage2
     from .coordination import CoordinationTrainConfig
     pretrained = {}

@@ -22,35 +22,15 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Dict, Mapping, Optional, Sequence, Tuple
+from typing import Dict, Mapping, Optional, Tuple
 
 import numpy as np
 import torch
 
 
-def _nn():
-    """``energyaction.nn`` (imported on first use)."""
-    from .. import nn
-    return nn
-
-from .checkpoint import load_checkpoint
+from ..energy import TERM_NAMES, WEIGHT_INPUT_DIM
+from ..policies.weights import COORD_KIND, TrainedWeights, WeightNetwork, weight_features
 from .loop import TrainConfig, train_model
-
-TERM_NAMES = ("velocity", "acceleration", "jerk", "sync", "ee", "joint")
-TEMPORAL_TERMS = (0, 1, 2, 3)
-SPATIAL_TERMS = (4, 5)
-WEIGHT_INPUT_DIM = 22
-COORD_KIND = "coord_weights"
-_MASKED_LOGIT = -1.0e4  # exp(-1e4) == 0 in float32: a masked term gets weight exactly 0
-
-
-def weight_features(action: np.ndarray, history: np.ndarray) -> np.ndarray:
-    """``f = [a_L; a_R; v_L; v_R]``: action (..., 16), history (..., 3, 16) → (..., 22)."""
-    action = np.asarray(action, dtype=np.float64)
-    prev = np.asarray(history, dtype=np.float64)[..., -1, :]
-    v_l = action[..., 0:3] - prev[..., 0:3]
-    v_r = action[..., 8:11] - prev[..., 8:11]
-    return np.concatenate([action, v_l, v_r], axis=-1)
 
 
 @dataclass
@@ -82,10 +62,6 @@ class CoordinationTrainConfig:
             raise ValueError(f"noise_std: expected > 0 m, got {self.noise_std}")
         if self.tau is not None and not self.tau > 0:
             raise ValueError(f"tau: expected > 0 or None, got {self.tau}")
-
-    @property
-    def num_negatives(self) -> int:
-        return self.independent + self.shifted + self.noise
 
 
 def make_candidates(samples: Mapping[str, np.ndarray], cfg: CoordinationTrainConfig) -> Tuple[np.ndarray, np.ndarray]:
@@ -129,82 +105,12 @@ def make_candidates(samples: Mapping[str, np.ndarray], cfg: CoordinationTrainCon
     return np.concatenate(cands, axis=1), np.concatenate(labels, axis=1)
 
 
-class WeightNetwork(torch.nn.Module):
-    """MLP 22 → 6 logits (``energyaction.nn`` spec, no time, no cond) on standardised inputs."""
-
-    def __init__(self, hidden: int = 64, depth: int = 3, mean=None, std=None, seed: int = 0):
-        super().__init__()
-        spec = _nn().make_denoiser_spec(input_dim=WEIGHT_INPUT_DIM, cond_dim=0, output_dim=len(TERM_NAMES),
-                                        hidden=hidden, depth=depth, time_embed_dim=0, activation="silu")
-        self.network = _nn().TorchNetwork(spec, _nn().init_weights(spec, seed=seed))
-        self.register_buffer("mean", torch.zeros(WEIGHT_INPUT_DIM) if mean is None else torch.as_tensor(mean, dtype=torch.float32))
-        self.register_buffer("std", torch.ones(WEIGHT_INPUT_DIM) if std is None else torch.as_tensor(std, dtype=torch.float32))
-
-    def forward(self, f: torch.Tensor) -> torch.Tensor:
-        return self.network((f - self.mean) / self.std)
-
-    def export(self) -> Tuple[list, Dict[str, np.ndarray]]:
-        """(spec, weights) of a network on RAW features: standardisation folded into the first linear."""
-        spec, weights = self.network.export()
-        weights = {k: np.array(v, dtype=np.float32, copy=True) for k, v in weights.items()}
-        first = next(layer for layer in spec if layer.get("type") == "linear")
-        w = weights[f"{first['name']}.weight"].astype(np.float64)
-        mean, std = self.mean.double().numpy(), self.std.double().numpy()
-        b = weights[f"{first['name']}.bias"].astype(np.float64).reshape(-1)
-        weights[f"{first['name']}.weight"] = (w / std[None, :]).astype(np.float32)
-        weights[f"{first['name']}.bias"] = (b - (w / std[None, :]) @ mean).astype(np.float32).reshape(
-            weights[f"{first['name']}.bias"].shape)
-        return spec, weights
-
-
-def masked_weight_network(spec_weights: Optional[Tuple[list, Mapping[str, np.ndarray]]],
-                          active: Sequence[int]) -> "energyaction.nn.Network":
-    """C++ weight network restricted to ``active`` terms (others get weight exactly 0).
-
-    spec_weights None: uniform over the active terms (a constant network); otherwise the trained
-    network with the masked terms' output logits pushed to −1e4 (softmax renormalises the rest)."""
-    active = sorted({int(k) for k in active})
-    if not active or active[0] < 0 or active[-1] >= len(TERM_NAMES):
-        raise ValueError(f"active: expected a non-empty subset of 0..5, got {active}")
-    mask = np.full(len(TERM_NAMES), _MASKED_LOGIT, dtype=np.float32)
-    mask[active] = 0.0
-    if spec_weights is None:
-        spec = [{"type": "input", "output": "x", "dim": WEIGHT_INPUT_DIM},
-                {"type": "linear", "name": "logits", "inputs": ["x"], "output": "logits",
-                 "in_features": WEIGHT_INPUT_DIM, "out_features": len(TERM_NAMES)}]
-        weights = {"logits.weight": np.zeros((len(TERM_NAMES), WEIGHT_INPUT_DIM), np.float32),
-                   "logits.bias": mask}
-        return _nn().Network(spec, weights)
-    spec, weights = spec_weights
-    weights = {k: np.array(v, dtype=np.float32, copy=True) for k, v in weights.items()}
-    last = [layer for layer in spec if layer.get("type") == "linear"][-1]
-    key = f"{last['name']}.bias"
-    weights[key] = (weights[key].reshape(-1) + mask).astype(np.float32).reshape(weights[key].shape)
-    return _nn().Network(spec, weights)
-
-
 def _infonce(model: WeightNetwork, batch: Mapping[str, torch.Tensor], tau: float, lam: float, temperature: float):
     f, terms = batch["features"], batch["terms"]          # (B, 1+K, 22), (B, 1+K, 6)
     b, m, _ = f.shape
     w = torch.softmax(model(f.reshape(b * m, -1)) / temperature, dim=-1).reshape(b, m, -1)
     energy = lam * (w * terms).sum(-1)                    # (B, 1+K)
     return torch.nn.functional.cross_entropy(-energy / tau, torch.zeros(b, dtype=torch.long, device=f.device))
-
-
-@dataclass
-class TrainedWeights:
-    model: WeightNetwork
-    tau: float
-    metrics: Dict[str, float]
-    path: Optional[Path] = None
-
-    def export(self):
-        return self.model.export()
-
-    def network(self):
-        """The C++ ``energyaction.nn.Network`` (raw 22-D input, 6 logits)."""
-        spec, weights = self.export()
-        return _nn().Network(spec, weights)
 
 
 def ranking_metrics(energy: np.ndarray, labels: np.ndarray) -> Dict[str, float]:
@@ -253,13 +159,3 @@ def train_coordination_weights(candidates: np.ndarray, labels: np.ndarray, histo
     metrics = {**{f"uniform_{k}": v for k, v in before.items()}, **{f"learned_{k}": v for k, v in after.items()},
                "mean_weights": w[:, 0].mean(0).tolist(), "tau": tau}
     return TrainedWeights(model, tau, metrics, Path(checkpoint) if checkpoint else None)
-
-
-def load_coordination_weights(path) -> TrainedWeights:
-    ck = load_checkpoint(path, kind=COORD_KIND)
-    cfg = CoordinationTrainConfig(**ck["config"]["coordination"])
-    norm = ck["normalization"]
-    model = WeightNetwork(cfg.hidden, cfg.depth, norm["mean"], norm["std"], seed=cfg.seed)
-    model.load_state_dict(ck["model"])
-    model.eval()
-    return TrainedWeights(model, float(ck["config"]["tau"]), dict(ck.get("extra") or {}), Path(path))

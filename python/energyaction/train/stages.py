@@ -10,7 +10,6 @@ contrastively and calibrate the energy thresholds (:mod:`energyaction.train.coor
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, Mapping, Optional
 
@@ -18,26 +17,10 @@ import numpy as np
 
 from .. import policies as P
 from ..policies.features import ConditionEncoder, ObservationLayout
-from .checkpoint import load_checkpoint
+from ..checkpoint import load_checkpoint, save_checkpoint
+from ..policies.trained import POLICY_KIND, TrainedPolicy
 from .data import joint_arrays, prior_arrays, unimanual_arrays
-from .loop import TrainConfig, TrainResult, train_model
-
-POLICY_KIND = "policy"
-
-
-@dataclass
-class TrainedPolicy:
-    """A policy with the condition encoder it was trained with (None for the prior)."""
-
-    policy: P.DenoisingPolicy
-    encoder: Optional[ConditionEncoder]
-    role: str
-    result: Optional[TrainResult] = None
-    path: Optional[Path] = None
-
-    def export(self):
-        return self.policy.export()
-
+from .loop import TrainConfig, train_model
 
 def _policy_loss(model, batch, gen):
     return model.loss(batch["x1"], batch.get("cond"), gen)
@@ -56,18 +39,6 @@ def fit_policy(policy: P.DenoisingPolicy, arrays: Mapping[str, np.ndarray], enco
                          model_config={"policy": policy.config.to_dict(), "role": role},
                          checkpoint=checkpoint, resume=resume, normalization=_normalization(encoder), extra=extra)
     return TrainedPolicy(policy, encoder, role, result, Path(checkpoint) if checkpoint else None)
-
-
-def load_policy(path) -> TrainedPolicy:
-    """Rebuild a :class:`TrainedPolicy` from its checkpoint (raises ``CheckpointError`` if unusable)."""
-    ck = load_checkpoint(path, kind=POLICY_KIND)
-    cfg = P.config_from_dict(ck["config"]["policy"])
-    policy = P.policy_from_config(cfg)
-    policy.load_state_dict(ck["model"])
-    policy.eval()
-    norm = (ck.get("normalization") or {}).get("condition")
-    encoder = ConditionEncoder.from_state_dict(norm) if norm else None
-    return TrainedPolicy(policy, encoder, ck["config"].get("role", "?"), None, Path(path))
 
 
 def checkpoint_done(path: Optional[Path], steps: int) -> bool:
@@ -111,7 +82,6 @@ def untrained_unimanual(layout: ObservationLayout, kind: str = "flow", policy_fi
     fits the statistics on its bimanual rows and trains the arms from this initialisation."""
     policy = P.unimanual_policy(kind, cond_dim=layout.arm_cond_dim, **dict(policy_fields or {}))
     if checkpoint is not None:
-        from .checkpoint import save_checkpoint
         save_checkpoint(checkpoint, kind=POLICY_KIND, step=0, config={"policy": policy.config.to_dict(),
                         "role": "untrained"}, model=policy.state_dict(), normalization={"condition": None})
     return TrainedPolicy(policy, None, "untrained", None, Path(checkpoint) if checkpoint else None)

@@ -16,17 +16,19 @@ import json
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Dict, List, Mapping, Optional, Sequence
+from typing import Dict, Mapping, Optional, Sequence
 
 import numpy as np
 
 from .. import policies as P
-from ..eval.report import atomic_write
 from .coordination import CoordinationTrainConfig, make_candidates, train_coordination_weights
-from ..data import read_json
-from .checkpoint import remove_manifest, write_manifest
+from ..data import atomic_write, read_json
+from ..modelset import ModelSet, calibrate, coordination_terms
+from ..tasks.base import PROPRIO_JOINTS
+from ..checkpoint import remove_manifest, write_manifest
 from .loop import TrainConfig
-from .stages import TrainedPolicy, checkpoint_done, finetune_arm, load_policy, train_joint, train_prior
+from ..policies.trained import TrainedPolicy, load_policy
+from .stages import checkpoint_done, finetune_arm, train_joint, train_prior
 
 
 @dataclass
@@ -122,9 +124,8 @@ def run_stage2(pretrained: Mapping[str, TrainedPolicy], samples: Mapping[str, np
         if path.exists() and "weights" in calibration:
             summary["loaded"].append("coord_weights")
         else:
-            from ..eval.models import coordination_terms
             candidates, labels = make_candidates(samples, cfg.coord)
-            terms = coordination_terms(candidates, samples["history"], samples["obs/proprio"][:, :, 8:15])
+            terms = coordination_terms(candidates, samples["history"], samples["obs/proprio"][:, :, PROPRIO_JOINTS])
             weights = train_coordination_weights(candidates, labels, samples["history"], terms, cfg.coord,
                                                  checkpoint=path, progress=cfg.progress, device=cfg.device)
             calibration["weights"] = weights.metrics
@@ -132,7 +133,6 @@ def run_stage2(pretrained: Mapping[str, TrainedPolicy], samples: Mapping[str, np
             summary["seconds"]["coord_weights"] = time.perf_counter() - t0
     if cfg.calibrate and "tau_low" not in calibration:
         t0 = time.perf_counter()
-        from ..eval.models import ModelSet, calibrate
         models = ModelSet.load(out, kinds=(cfg.arm_kinds[0], cfg.arm_kinds[0]))
         calibration.update(calibrate(models, samples, cfg.calibration_samples, seed=cfg.seed,
                                      q_low=cfg.q_low, q_high=cfg.q_high))

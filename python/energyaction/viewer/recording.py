@@ -326,10 +326,11 @@ def _actor(method: str, models, kinds, task):
     if models is None:
         raise ValueError(f"models: method {method!r} needs a stage-2 models folder (e.g. "
                          f"runs/demo/stage2/seed0_n20); use method='expert' without trained models")
-    from ..eval.methods import _SWAP, MethodOptions, build_actor
-    from ..eval.models import ModelSet
-    m = _SWAP.match(method)
-    kinds = (m.group(1), m.group(2)) if m else tuple(kinds)
+    from ..eval.methods import MethodOptions, build_actor
+    from ..methods import get as method_spec
+    from ..modelset import ModelSet
+    swap = method_spec(method).kinds
+    kinds = swap if swap is not None else tuple(kinds)
     if isinstance(models, ModelSet):
         ms = models
     else:

@@ -138,8 +138,8 @@ def untrained_models(task: str, kinds: Sequence[str] = KINDS, seed: int = 0, hid
     kind (weights seeded by ``seed``), with condition statistics fitted on one expert episode of
     ``task`` and uniform coordination weights: the viewer's mode without trained models."""
     from .. import policies as P
-    from ..eval.models import ModelSet
-    from ..train.stages import TrainedPolicy
+    from ..modelset import ModelSet
+    from ..policies.trained import TrainedPolicy
     encoder, layout = _fit_encoder(task, seed)
     net = {"hidden": int(hidden), "depth": int(depth)}
     out = {}
@@ -206,7 +206,7 @@ class EpisodeSession:
         key = (left_kind, right_kind)
         if key not in self._models:
             if self.trained:
-                from ..eval.models import ModelSet
+                from ..modelset import ModelSet
                 kinds = self.available_kinds()
                 for arm, k in zip(("left", "right"), key):
                     if k not in kinds[arm]:
@@ -217,7 +217,7 @@ class EpisodeSession:
                 if self._untrained is None:
                     self._untrained = untrained_models(self.task_name, KINDS, seed=0)
                 left, right = self._untrained[left_kind], self._untrained[right_kind]
-                from ..eval.models import ModelSet
+                from ..modelset import ModelSet
                 self._models[key] = ModelSet(Path(f"<untrained {left_kind}+{right_kind}>"), left.left, right.right,
                                              left.prior, None, None, {})
         return self._models[key]
@@ -293,7 +293,7 @@ class EpisodeSession:
         from ..action import BimanualCodec
         from ..compose import ComposedField
         from ..eval.methods import EE_WEIGHT, FLOW_STEPS, _binarize_grippers, _obs_batch
-        from ..eval.models import COMPOSE_PARALLEL, gamma_schedule
+        from ..modelset import COMPOSE_PARALLEL, gamma_schedule
         from ..policies.sampling import sampler_for
         s = (settings or DecisionSettings()).validated()
         if s.method == "joint" and not self.has_joint():

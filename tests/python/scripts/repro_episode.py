@@ -13,7 +13,7 @@ _heap = [ctypes.CDLL(None).malloc(int(sys.argv[1]))] if len(sys.argv) > 1 and in
 
 from energyaction import compose, denoise, energy, envs, nn, tasks  # noqa: E402
 from energyaction.eval.methods import FieldActor  # noqa: E402
-from energyaction.eval.models import ModelSet  # noqa: E402
+from energyaction.modelset import ModelSet  # noqa: E402
 from energyaction.eval.rollout import rollout  # noqa: E402
 from energyaction.policies.features import ConditionEncoder, ObservationLayout  # noqa: E402
 

@@ -10,41 +10,32 @@ fields and energies take ``[c_L; c_R; history (48); joints (14)]``.
 """
 from __future__ import annotations
 
-import json
-import re
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, Mapping, Optional, Sequence, Tuple
+from typing import Dict, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from ..train.coordination import TEMPORAL_TERMS, SPATIAL_TERMS, TrainedWeights, load_coordination_weights, \
-    masked_weight_network
-from ..train.stages import TrainedPolicy, load_policy
-
-ALL_TERMS = tuple(range(6))
-#: Arm policy kinds (checkpoint files ``left_<kind>.pt`` / ``right_<kind>.pt`` of a stage-2 folder).
-ARM_KINDS = ("flow", "ddpm", "ddim")
-_SWAP = re.compile(r"^full\[(flow|ddpm|ddim)\+(flow|ddpm|ddim)\]$")
-
-
-def method_kinds(method: str, default_kind: str = "flow") -> Tuple[str, str]:
-    """(left kind, right kind) of a method: ``full[ddpm+flow]`` → ("ddpm", "flow"); any other
-    method uses ``default_kind`` for both arms."""
-    m = _SWAP.match(method)
-    if m:
-        return m.group(1), m.group(2)
-    if default_kind not in ARM_KINDS:
-        raise ValueError(f"kind: expected one of {ARM_KINDS}, got {default_kind!r}")
-    return default_kind, default_kind
+from . import energy
+from . import methods as method_registry
+from .backends import run_setup
+from .checkpoint import verify_manifest
+from .compose import ComposedField
+from .data import read_json
+from .energy import ALL_TERMS, term_indices
+from .methods import ARM_KINDS, method_kinds
+from .policies.features import observation_batch
+from .policies.sampling import sampler_for
+from .policies.trained import TrainedPolicy, load_policy
+from .policies.weights import TrainedWeights, load_coordination_weights, masked_weight_network
+from .tasks.base import PROPRIO_JOINTS
 
 
 def workspace_violation(action: np.ndarray, margin: float = 0.0) -> Optional[str]:
     """None when both TCP positions of a (16,) keypose action lie inside the box every arm
     can reach (``energyaction.envs.ACTION_POSITION_BOUNDS``, m, world frame; widened by
     ``margin``), else a message naming the arm, the position and the box."""
-    from ..envs import ACTION_POSITION_BOUNDS
+    from .envs import ACTION_POSITION_BOUNDS   # envs imports the tasks: loaded on first use
     a = np.asarray(action, dtype=np.float64).reshape(-1)
     lo, hi = ACTION_POSITION_BOUNDS[:, 0] - margin, ACTION_POSITION_BOUNDS[:, 1] + margin
     bad = []
@@ -63,9 +54,15 @@ def workspace_violation(action: np.ndarray, margin: float = 0.0) -> Optional[str
 COMPOSE_PARALLEL: Optional[bool] = None
 
 
-def _energy():
-    from .. import energy
-    return energy
+def init_single_core_worker(setup: Sequence[str] = ()) -> None:
+    """Initialiser of a worker process that owns one core (parallel studies and sweeps): one
+    PyTorch thread, no helper thread in composed fields (:data:`COMPOSE_PARALLEL`), then the
+    ``setup`` plug-ins (``energyaction.backends.run_setup``)."""
+    global COMPOSE_PARALLEL
+    import torch
+    torch.set_num_threads(1)
+    COMPOSE_PARALLEL = False
+    run_setup(setup)
 
 
 #: Coordination settings of every energy built in training (weight calibration) and evaluation,
@@ -80,11 +77,16 @@ SANDBOX_COORDINATION: Dict[str, object] = {"ee_mode": "hand_capsules"}
 def coordination_params(**overrides):
     """Coordination parameters used everywhere in training and evaluation:
     :data:`SANDBOX_COORDINATION` over the energy module's defaults, then ``overrides``."""
-    return _energy().CoordinationParams(**{**SANDBOX_COORDINATION, **overrides})
+    return energy.CoordinationParams(**{**SANDBOX_COORDINATION, **overrides})
+
+
+def _terms(terms) -> Tuple[int, ...]:
+    """Sorted term indices (the cache key of every object built over a subset of terms)."""
+    return tuple(sorted(term_indices(terms)))
 
 
 def _ee_term() -> int:
-    return _energy().TERM_NAMES.index("ee")
+    return energy.TERM_NAMES.index("ee")
 
 
 def gamma_schedule(gamma_max: Optional[float] = None, ee_weight: Optional[float] = None):
@@ -96,28 +98,28 @@ def gamma_schedule(gamma_max: Optional[float] = None, ee_weight: Optional[float]
         fixed = [0.0] * 6
         fixed[_ee_term()] = float(ee_weight)
         kw["fixed_weights"] = tuple(fixed)
-    return _energy().GammaSchedule(**kw)
+    return energy.GammaSchedule(**kw)
 
 
 def coordination_energy(weight_network=None, **params):
     """``energyaction.energy.CoordinationEnergy`` with the Panda chains at the dual-arm bases
     (``weight_network``: ``energyaction.nn.Network`` or None for uniform weights)."""
-    return _energy().CoordinationEnergy(coordination_params(**params), weight_network=weight_network)
+    return energy.CoordinationEnergy(coordination_params(**params), weight_network=weight_network)
 
 
 def coordination_terms(candidates: np.ndarray, history: np.ndarray, joints: np.ndarray, chunk: int = 2048) -> np.ndarray:
     """Raw coordination terms of candidates: (N, M, 16) actions with (N, 3, 16) history and
     (N, 2, 7) current joints → (N, M, 6) (the raw terms do not depend on any weight network)."""
-    energy = coordination_energy(None)
+    coord = coordination_energy(None)
     n, m, _ = candidates.shape
     act = np.ascontiguousarray(candidates.reshape(n * m, 16), dtype=np.float64)
-    hist = np.ascontiguousarray(np.repeat(np.asarray(history, np.float64).reshape(n, 48), m, axis=0))
-    jnt = np.ascontiguousarray(np.repeat(np.asarray(joints, np.float64).reshape(n, 14), m, axis=0))
-    out = np.empty((n * m, 6))
+    hist = np.ascontiguousarray(np.repeat(np.asarray(history, np.float64).reshape(n, energy.HISTORY_DIM), m, axis=0))
+    jnt = np.ascontiguousarray(np.repeat(np.asarray(joints, np.float64).reshape(n, energy.JOINTS_DIM), m, axis=0))
+    out = np.empty((n * m, len(energy.TERM_NAMES)))
     for a in range(0, n * m, chunk):
         b = min(n * m, a + chunk)
-        out[a:b] = energy.evaluate(action=act[a:b], history=hist[a:b], joints=jnt[a:b], gradient="none").terms
-    return out.reshape(n, m, 6)
+        out[a:b] = coord.evaluate(action=act[a:b], history=hist[a:b], joints=jnt[a:b], gradient="none").terms
+    return out.reshape(n, m, len(energy.TERM_NAMES))
 
 
 @dataclass
@@ -145,7 +147,6 @@ class ModelSet:
         except TypeError as e:
             raise ValueError(f"coordination: expected CoordinationParams fields, got {sorted(overrides)} ({e})") from None
         folder = Path(folder)
-        from ..train.checkpoint import verify_manifest
         verify_manifest(folder)  # CheckpointError naming a file whose content hash changed
         kinds = tuple(kinds)
         if len(kinds) != 2 or any(k not in ARM_KINDS for k in kinds):
@@ -156,7 +157,6 @@ class ModelSet:
         joint = load_policy(folder / "joint.pt") if (folder / "joint.pt").exists() else None
         weights = load_coordination_weights(folder / "coord_weights.pt") \
             if (folder / "coord_weights.pt").exists() else None
-        from ..data import read_json
         calib = read_json(folder / "calibration.json") if (folder / "calibration.json").exists() else {}
         return cls(folder, left, right, prior, joint, weights, calib, overrides)
 
@@ -186,18 +186,17 @@ class ModelSet:
 
     def check_method(self, method: str) -> None:
         """Raise ValueError when ``method`` names arm kinds (``full[L+R]``) other than the loaded ones."""
-        m = _SWAP.match(method)
-        if m and (m.group(1), m.group(2)) != self.kinds:
-            raise ValueError(f"method {method!r}: names arm kinds {(m.group(1), m.group(2))} but the loaded arms are "
+        kinds = method_registry.get(method).kinds
+        if kinds is not None and kinds != self.kinds:
+            raise ValueError(f"method {method!r}: names arm kinds {kinds} but the loaded arms are "
                              f"{self.kinds}; load them with ModelSet.for_method(folder, {method!r}) "
-                             f"(or ModelSet.load(folder, kinds={(m.group(1), m.group(2))}))")
+                             f"(or ModelSet.load(folder, kinds={kinds}))")
 
     def arm_sampler(self):
         """(sampler, steps, schedule) of the composed arms: each kind's own default sampler and
         step count (flow Euler, DDIM 50, DDPM 100); mixed kinds share one integration of the
         composed field at one time s, on the sampler of the kind with the most default steps
         (``energyaction.policies.sampling.sampler_for``)."""
-        from ..policies.sampling import sampler_for
         return sampler_for([self.left.policy, self.right.policy])
 
     # ------------------------------------------------------------------ cached C++ objects
@@ -215,40 +214,44 @@ class ModelSet:
 
     def composed(self, with_prior: bool = True, prior_until: float = 1.0):
         """ComposedField of the two arms, with the bimanual prior for s <= ``prior_until``."""
-        from ..compose import ComposedField
         prior_until = float(prior_until) if with_prior else 1.0
         return self._get(("composed", with_prior, prior_until), lambda: ComposedField(
             self.field("left"), self.field("right"), self.field("prior") if with_prior else None,
             parallel=COMPOSE_PARALLEL, prior_until=prior_until))
 
-    def weight_network(self, terms: Sequence[int] = ALL_TERMS, learned: bool = True):
-        """C++ weight network over ``terms`` (learned MLP when trained, else uniform)."""
+    def weight_network(self, terms: Sequence[Union[str, int]] = ALL_TERMS, learned: bool = True):
+        """C++ weight network over ``terms`` (names or indices of ``energy.TERM_NAMES``; learned MLP
+        when trained, else uniform)."""
+        terms = _terms(terms)
         spec_weights = self.weights.export() if (learned and self.weights is not None) else None
         return self._get(("weights", tuple(terms), learned and self.weights is not None),
                          lambda: masked_weight_network(spec_weights, terms))
 
-    def coordination(self, terms: Sequence[int] = ALL_TERMS, learned: bool = True):
+    def coordination(self, terms: Sequence[Union[str, int]] = ALL_TERMS, learned: bool = True):
+        terms = _terms(terms)
         return self._get(("coord", tuple(terms), learned),
                          lambda: coordination_energy(self.weight_network(terms, learned),
                                                      **self.coordination_overrides))
 
-    def guided(self, terms: Sequence[int] = ALL_TERMS, learned: bool = True, gamma_max: Optional[float] = None,
+    def guided(self, terms: Sequence[Union[str, int]] = ALL_TERMS, learned: bool = True, gamma_max: Optional[float] = None,
                ee_weight: Optional[float] = None, prior_until: float = 1.0):
         """Guided field over the coordination ``terms``; ``ee_weight`` (fixed guidance weight of the ee
         term) applies only when ``ee`` is one of ``terms`` (the temporal-only ablation has none);
         ``prior_until``: see :meth:`composed`."""
-        if _ee_term() not in tuple(terms):
+        terms = _terms(terms)
+        if _ee_term() not in terms:
             ee_weight = None
         key = ("guided", tuple(terms), learned, gamma_max, ee_weight, float(prior_until))
-        return self._get(key, lambda: _energy().GuidedField(
+        return self._get(key, lambda: energy.GuidedField(
             self.composed(True, prior_until), self.coordination(terms, learned),
             gamma=gamma_schedule(gamma_max, ee_weight)))
 
     def compositional(self):
-        return self._get("comp", lambda: _energy().CompositionalEnergy(self.field("left"), self.field("right")))
+        return self._get("comp", lambda: energy.CompositionalEnergy(self.field("left"), self.field("right")))
 
-    def total_energy(self, terms: Sequence[int] = ALL_TERMS, learned: bool = True):
-        return self._get(("total", tuple(terms), learned), lambda: _energy().TotalEnergy(
+    def total_energy(self, terms: Sequence[Union[str, int]] = ALL_TERMS, learned: bool = True):
+        terms = _terms(terms)
+        return self._get(("total", tuple(terms), learned), lambda: energy.TotalEnergy(
             self.compositional(), self.coordination(terms, learned), composed_cond_dim=self.composed_cond_dim))
 
     @property
@@ -263,16 +266,21 @@ class ModelSet:
 
     @staticmethod
     def context(history: np.ndarray, proprio: np.ndarray) -> np.ndarray:
-        """(B, 62) ``[history (48); joints (14)]`` from history (B, 3, 16) and proprio (B, 2, P)."""
-        history = np.asarray(history, np.float64).reshape(-1, 48)
-        joints = np.asarray(proprio, np.float64)[..., 8:15].reshape(-1, 14)
-        return np.concatenate([history, joints], axis=-1)
+        """(B, CONTEXT_DIM = 62) ``[history (48); joints (14)]`` (``energy.guided_condition``'s layout)
+        from history (B, 3, 16) and proprio (B, 2, PROPRIO_DIM)."""
+        return energy.guided_condition(np.zeros((1, 0)), *ModelSet._history_joints(history, proprio))
+
+    @staticmethod
+    def _history_joints(history: np.ndarray, proprio: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        history = np.asarray(history, np.float64).reshape(-1, energy.HISTORY_DIM)
+        joints = np.asarray(proprio, np.float64)[..., PROPRIO_JOINTS].reshape(-1, energy.JOINTS_DIM)
+        return history, joints
 
     def guided_cond(self, obs: Mapping[str, np.ndarray], history: np.ndarray) -> np.ndarray:
-        """(B, C_L + C_R + 62) condition of the guided field and of the energies."""
-        from ..policies.features import observation_batch
+        """(B, C_L + C_R + CONTEXT_DIM) condition of the guided field and of the energies
+        (``energy.guided_condition``)."""
         o = observation_batch(obs)
-        return np.concatenate([self.composed_cond(obs, history), self.context(history, o["proprio"])], axis=-1)
+        return energy.guided_condition(self.composed_cond(obs, history), *self._history_joints(history, o["proprio"]))
 
     def joint_cond(self, obs: Mapping[str, np.ndarray], history: np.ndarray) -> np.ndarray:
         return self.joint.encoder.joint(obs, history).astype(np.float64)
@@ -306,7 +314,7 @@ def calibrate(models: ModelSet, samples: Mapping[str, np.ndarray], samples_per_o
     """Thresholds of Algorithms 1-2 from the initial-step energy E_total(x1_hat(x_0, s=0)) of the
     full guided field on the training observations (quantiles q_low, q_high)."""
     cond = models.guided_cond(samples, samples["history"])
-    cal = _energy().calibrate_thresholds(models.guided(), models.total_energy(), cond,
+    cal = energy.calibrate_thresholds(models.guided(), models.total_energy(), cond,
                                          samples_per_observation=int(samples_per_observation), seed=int(seed),
                                          q_low=float(q_low), q_high=float(q_high))
     tau_low, tau_high, e = cal.tau_low, cal.tau_high, np.asarray(cal.energies)

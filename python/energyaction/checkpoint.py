@@ -26,8 +26,8 @@ from typing import Any, Dict, Mapping, Optional
 import numpy as np
 import torch
 
-from ..data import atomic_write, read_json
-from ..errors import FileFormatError, IntegrityWarning
+from .data import atomic_write, read_json
+from .errors import FileFormatError, IntegrityWarning
 
 FORMAT = "energyaction-checkpoint"
 VERSION = 2  #: 2: content_sha256; 1 (no hash) is still read
