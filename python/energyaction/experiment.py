@@ -30,7 +30,7 @@ import sys
 import time
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Callable, Dict, List, Mapping, Optional, Sequence
+from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from . import methods as method_registry
 from .defaults import FLOW_STEPS, GAMMA_MAX
@@ -241,6 +241,7 @@ def run_stage1(cfg: ExperimentConfig, seed: int, kind: str, demo_files: Sequence
     from .train.stages import checkpoint_done, pretrain_unimanual, untrained_unimanual
     path = stage1_path(cfg, seed, kind)
     if checkpoint_done(path, cfg.pretrain_steps):   # resumed: the checkpoint keeps final_loss and rows
+        check_stage1_settings(cfg, path)
         from .checkpoint import load_checkpoint
         extra = load_checkpoint(path).get("extra") or {}
         out = {"seed": seed, "kind": kind, "cached": True}
@@ -265,6 +266,43 @@ def run_stage1(cfg: ExperimentConfig, seed: int, kind: str, demo_files: Sequence
             "final_loss": tp.result.final_loss, "rows": int(len(samples["target"]))}
 
 
+#: Stage2Config fields that decide the trained weights: a stage-2 folder trained with other values
+#: is an error, never silently reused (adding models to it, e.g. the joint policy, is fine).
+STAGE2_TRAINING_FIELDS = ("finetune_steps", "prior_steps", "joint_steps", "batch_size", "lr", "finetune_lr", "seed",
+                          "prior_kind", "joint_kind", "policy_fields", "coord", "calibration_samples", "q_low", "q_high")
+
+
+def _settings_mismatch(where: Path, differences: Mapping[str, Tuple[object, object]]) -> ValueError:
+    diff = "; ".join(f"{k}: trained with {a!r}, this run asks {b!r}" for k, (a, b) in differences.items())
+    return ValueError(f"out: {where} was trained with other settings ({diff}); use another --out for these settings "
+                      f"or remove that folder")
+
+
+def check_stage1_settings(cfg: ExperimentConfig, path: Path) -> None:
+    """ValueError when the stage-1 checkpoint ``path`` has another network size than ``cfg``."""
+    from .checkpoint import load_checkpoint
+    network = ((load_checkpoint(path)["config"].get("policy") or {}).get("network") or {})
+    want = cfg.policy_fields()["network"]
+    diff = {k: (network.get(k), v) for k, v in want.items() if k in network and network.get(k) != v}
+    if diff:
+        raise _settings_mismatch(path, diff)
+
+
+def check_stage2_settings(cfg: ExperimentConfig, seed: int, n: int) -> None:
+    """ValueError when the stage-2 folder of (seed, n) holds a ``stage2.json`` trained with other
+    :data:`STAGE2_TRAINING_FIELDS` than ``cfg`` asks for."""
+    out = stage2_dir(cfg, seed, n)
+    if not (out / "stage2.json").exists():
+        return
+    from .data import read_json
+    from .train.transfer import _jsonable
+    stored = read_json(out / "stage2.json").get("config") or {}
+    want = json.loads(json.dumps(_jsonable(asdict(cfg.stage2(seed)))))
+    diff = {k: (stored[k], want[k]) for k in STAGE2_TRAINING_FIELDS if k in stored and stored[k] != want[k]}
+    if diff:
+        raise _settings_mismatch(out, diff)
+
+
 def stage2_done(cfg: ExperimentConfig, seed: int, n: int) -> bool:
     """The stage-2 folder holds everything ``cfg``'s methods need: its summary, the joint policy
     when ``joint`` is evaluated, the coordination weights when a guided method is, the Algorithm
@@ -274,6 +312,7 @@ def stage2_done(cfg: ExperimentConfig, seed: int, n: int) -> bool:
     out = stage2_dir(cfg, seed, n)
     if not (out / "stage2.json").exists():
         return False
+    check_stage2_settings(cfg, seed, n)
     need = cfg.stage2(seed)
     if need.joint and not (out / "joint.pt").exists():
         return False
@@ -484,6 +523,7 @@ def _cached_units(cfg: ExperimentConfig, graph) -> Dict[str, object]:
                 done[u.key] = {"task": u.args[0], "path": str(hit), "cached": True}
         elif u.phase == "stage1":
             if checkpoint_done(stage1_path(cfg, u.args[1], u.args[2]), cfg.pretrain_steps):
+                check_stage1_settings(cfg, stage1_path(cfg, u.args[1], u.args[2]))
                 done[u.key] = {"seed": u.args[1], "kind": u.args[2], "cached": True}
         elif u.phase == "stage2":
             if stage2_done(cfg, u.args[1], u.args[2]):

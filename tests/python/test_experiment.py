@@ -348,3 +348,38 @@ def test_stage2_done_requires_what_the_methods_need(tmp_path):
     assert not E.stage2_done(adaptive, 0, 5)
     (folder / "calibration.json").write_text(_json.dumps({"weights": {}, "tau_low": 1.0, "tau_high": 2.0}))
     assert E.stage2_done(adaptive, 0, 5)
+
+
+def test_cached_models_trained_with_other_settings_are_refused(tmp_path):
+    """A stage-2 folder (or a stage-1 checkpoint) trained with other steps or network size is never
+    silently reused: the run stops with a ValueError naming the folder and each differing setting."""
+    import json as _json
+    from dataclasses import asdict, replace as _replace
+    from energyaction import experiment as E
+    from energyaction.train.transfer import _jsonable
+    cfg = ExperimentConfig(out=str(tmp_path / "out"), bimanual_tasks=["coordinated_push_box"], methods=["independent"],
+                           finetune_steps=600, hidden=64, depth=2)
+    folder = E.stage2_dir(cfg, 0, 5)
+    folder.mkdir(parents=True)
+    (folder / "stage2.json").write_text(_json.dumps({"config": _jsonable(asdict(cfg.stage2(0)))}))
+    assert E.stage2_done(cfg, 0, 5)
+    assert E.stage2_done(_replace(cfg, device="cpu", progress=False), 0, 5)     # not training settings
+    with pytest.raises(ValueError, match=r"out: .*seed0_n5 was trained with other settings \(finetune_steps: "
+                                         r"trained with 600, this run asks 1800"):
+        E.stage2_done(_replace(cfg, finetune_steps=1800), 0, 5)
+    with pytest.raises(ValueError, match=r"policy_fields"):
+        E.stage2_done(_replace(cfg, hidden=128), 0, 5)
+    # Stage 1: an untrained (0-step) stage-1 checkpoint of width 64 is not reused at width 128.
+    from energyaction import tasks
+    from energyaction.policies.features import ObservationLayout
+    from energyaction.tasks.base import NUM_SLOTS, PROPRIO_DIM, SLOT_FEATURES
+    from energyaction.train.stages import untrained_unimanual
+    layout = ObservationLayout(NUM_SLOTS, SLOT_FEATURES, PROPRIO_DIM, len(tasks.names()))
+    path = E.stage1_path(cfg, 0, "flow")
+    untrained_unimanual(layout, "flow", {**cfg.policy_fields(), "init_seed": 0}, path)
+    E.check_stage1_settings(cfg, path)
+    with pytest.raises(ValueError, match=r"out: .*unimanual_flow.pt was trained with other settings \(hidden: "
+                                         r"trained with 64, this run asks 128"):
+        E.check_stage1_settings(_replace(cfg, hidden=128), path)
+    with pytest.raises(ValueError, match="hidden"):
+        E.run_stage1(_replace(cfg, hidden=128, unimanual_tasks=[]), 0, "flow", [])
