@@ -41,6 +41,9 @@ def _use_dev_tree() -> None:
                       f"or set ENERGYACTION_CORE_DIR")
     os.environ["ENERGYACTION_CORE_DIR"] = os.path.abspath(core_dir)
     sys.path.insert(0, os.path.join(REPO, "python"))
+    # Worker processes that do not inherit sys.path (Ray's) find the tree through PYTHONPATH.
+    os.environ["PYTHONPATH"] = os.pathsep.join([os.path.join(REPO, "python")]
+                                               + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])
 
 
 if DEV:

@@ -21,6 +21,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import _bench  # noqa: F401  (selects the installed package or the development tree)
+
 
 def _study(root: Path, episodes: int, methods, seeds):
     from energyaction.experiment import ExperimentConfig
@@ -41,6 +43,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     from energyaction import backends as B
     from energyaction import experiment as E
+    from energyaction.modelset import init_single_core_worker
     from energyaction.train.synthetic import register_synthetic_tasks
     register_synthetic_tasks()
     if not B.ray_available():
@@ -72,7 +75,7 @@ def main(argv=None) -> int:
                     B.start_local_ray(workers)
                     t_init = time.perf_counter() - t0
                 try:
-                    B.execute(graph, backend, workers, done=done, initializer=E._init_worker,
+                    B.execute(graph, backend, workers, done=done, initializer=init_single_core_worker,
                               initargs=(list(cfg.setup),))
                 finally:
                     if backend == "ray":

@@ -48,6 +48,7 @@ def workspace_violation(action: np.ndarray, margin: float = 0.0) -> Optional[str
     return (f"{' and '.join(bad)} outside the reachable workspace box x {ACTION_POSITION_BOUNDS[0].tolist()}, "
             f"y {ACTION_POSITION_BOUNDS[1].tolist()}, z {ACTION_POSITION_BOUNDS[2].tolist()} m")
 
+
 #: ``parallel`` argument of every ComposedField built here (None: the machine default, i.e. the
 #: right arm on a helper thread when there is more than one core). Worker processes of a parallel
 #: experiment set it to False: each of them owns one core.
@@ -95,7 +96,7 @@ def gamma_schedule(gamma_max: Optional[float] = None, ee_weight: Optional[float]
     ``ee_weight`` of the ``ee`` (hand-clearance) term (None or 0: the paper's guidance)."""
     kw = {} if gamma_max is None else {"gamma_max": float(gamma_max)}
     if ee_weight:
-        fixed = [0.0] * 6
+        fixed = [0.0] * len(energy.TERM_NAMES)
         fixed[_ee_term()] = float(ee_weight)
         kw["fixed_weights"] = tuple(fixed)
     return energy.GammaSchedule(**kw)
