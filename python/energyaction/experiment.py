@@ -236,7 +236,7 @@ def eval_path(cfg: ExperimentConfig, seed: int, n: int, method: str, task: str) 
 
 
 def run_stage1(cfg: ExperimentConfig, seed: int, kind: str, demo_files: Sequence[str]) -> Dict:
-    from .train.data import load_samples
+    from .train.data import first_demos_per_task, load_samples
     from .train.loop import TrainConfig
     from .train.stages import checkpoint_done, pretrain_unimanual, untrained_unimanual
     path = stage1_path(cfg, seed, kind)
@@ -257,11 +257,13 @@ def run_stage1(cfg: ExperimentConfig, seed: int, kind: str, demo_files: Sequence
         layout = ObservationLayout(NUM_SLOTS, SLOT_FEATURES, PROPRIO_DIM, len(tasks.names()))
         untrained_unimanual(layout, kind, {**cfg.policy_fields(), "init_seed": seed}, path)
         return {"seed": seed, "kind": kind, "cached": False, "seconds": time.perf_counter() - t0, "rows": 0}
-    samples = load_samples(demo_files)
+    # The cache may hold more demonstrations per task than asked for (a file with at least that many).
+    samples = first_demos_per_task(load_samples(demo_files), cfg.pretrain_demos)
     train = TrainConfig(steps=cfg.pretrain_steps, batch_size=cfg.batch_size, seed=seed, device=cfg.device,
                         progress=cfg.unit_progress, desc=f"pretrain {kind} seed {seed}",
                         warmup=min(200, cfg.pretrain_steps // 10))
-    tp = pretrain_unimanual(samples, _layout(samples), kind, {**cfg.policy_fields(), "init_seed": seed}, train, path)
+    tp = pretrain_unimanual(samples, _layout(samples), kind, {**cfg.policy_fields(), "init_seed": seed}, train, path,
+                            extra={"pretrain_demos": int(cfg.pretrain_demos)})
     return {"seed": seed, "kind": kind, "cached": False, "seconds": time.perf_counter() - t0,
             "final_loss": tp.result.final_loss, "rows": int(len(samples["target"]))}
 
@@ -279,11 +281,16 @@ def _settings_mismatch(where: Path, differences: Mapping[str, Tuple[object, obje
 
 
 def check_stage1_settings(cfg: ExperimentConfig, path: Path) -> None:
-    """ValueError when the stage-1 checkpoint ``path`` has another network size than ``cfg``."""
+    """ValueError when the stage-1 checkpoint ``path`` has another network size than ``cfg``, or
+    was pre-trained on another number of demonstrations per task (recorded since this check)."""
     from .checkpoint import load_checkpoint
-    network = ((load_checkpoint(path)["config"].get("policy") or {}).get("network") or {})
+    ck = load_checkpoint(path)
+    network = ((ck["config"].get("policy") or {}).get("network") or {})
     want = cfg.policy_fields()["network"]
     diff = {k: (network.get(k), v) for k, v in want.items() if k in network and network.get(k) != v}
+    stored = (ck.get("extra") or {}).get("pretrain_demos")
+    if stored is not None and int(stored) != int(cfg.pretrain_demos):
+        diff["pretrain_demos"] = (int(stored), int(cfg.pretrain_demos))
     if diff:
         raise _settings_mismatch(path, diff)
 

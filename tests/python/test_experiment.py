@@ -383,3 +383,32 @@ def test_cached_models_trained_with_other_settings_are_refused(tmp_path):
         E.check_stage1_settings(_replace(cfg, hidden=128), path)
     with pytest.raises(ValueError, match="hidden"):
         E.run_stage1(_replace(cfg, hidden=128, unimanual_tasks=[]), 0, "flow", [])
+
+
+def test_stage1_uses_the_asked_number_of_demos_from_a_larger_cache(tmp_path):
+    """--pretrain-demos P with a cached file of more demonstrations trains stage 1 on the first P
+    per task (it used to take the whole file), records P, and refuses a checkpoint of another P."""
+    from dataclasses import replace as _replace
+    from energyaction import experiment as E
+    from energyaction.checkpoint import load_checkpoint
+    from energyaction.train.data import first_demos_per_task, load_samples
+    from energyaction import tasks
+    registered_before = "synthetic_bimanual_pick" in tasks.names()   # the module's study fixture
+    register_synthetic_tasks()
+    try:
+        cfg = ExperimentConfig(out=str(tmp_path / "out"), cache=str(tmp_path / "cache"),
+                               bimanual_tasks=["synthetic_bimanual_pick"], unimanual_tasks=["synthetic_pick"],
+                               methods=["independent"], pretrain_demos=3, pretrain_steps=5, batch_size=16, hidden=16,
+                               depth=1, progress=False)
+        demo = E.collect_task("synthetic_pick", 6, cfg.cache, 0, False)["path"]
+        assert E.find_demos(cfg.cache, "synthetic_pick", 0, 3) is not None     # the 6-demo file serves P = 3
+        E.run_stage1(cfg, 0, "flow", [demo])
+        extra = load_checkpoint(E.stage1_path(cfg, 0, "flow"))["extra"]
+        samples = load_samples([demo])
+        assert extra["pretrain_demos"] == 3
+        assert extra["rows"] == len(first_demos_per_task(samples, 3)["target"]) < len(samples["target"])
+        with pytest.raises(ValueError, match=r"pretrain_demos: trained with 3, this run asks 6"):
+            E.run_stage1(_replace(cfg, pretrain_demos=6), 0, "flow", [demo])
+    finally:
+        if not registered_before:
+            unregister_synthetic_tasks()

@@ -64,15 +64,17 @@ def _num_tasks() -> int:
 
 def pretrain_unimanual(samples: Mapping[str, np.ndarray], layout: ObservationLayout, kind: str = "flow",
                        policy_fields: Optional[Mapping] = None, train: Optional[TrainConfig] = None,
-                       checkpoint: Optional[Path] = None, resume: bool = True) -> TrainedPolicy:
-    """Stage 1 on unimanual demos (``arm`` column 0/1 per row)."""
+                       checkpoint: Optional[Path] = None, resume: bool = True,
+                       extra: Optional[Mapping] = None) -> TrainedPolicy:
+    """Stage 1 on unimanual demos (``arm`` column 0/1 per row); ``extra`` is stored in the
+    checkpoint beside the row count."""
     train = train or TrainConfig(desc=f"pretrain {kind}")
     arms = np.asarray(samples["arm"]).reshape(-1)
     encoder = ConditionEncoder(layout).fit(samples, samples["history"], arms)
     arrays = unimanual_arrays(samples, encoder)
     policy = P.unimanual_policy(kind, cond_dim=encoder.arm_dim, **dict(policy_fields or {}))
     return fit_policy(policy, arrays, encoder, "unimanual", train, checkpoint, resume,
-                      extra={"rows": int(len(arms))})
+                      extra={**dict(extra or {}), "rows": int(len(arms))})
 
 
 def untrained_unimanual(layout: ObservationLayout, kind: str = "flow", policy_fields: Optional[Mapping] = None,
