@@ -169,8 +169,8 @@ class ExperimentConfig:
 
 
 def load_experiment_config(path, **overrides):
-    """:class:`ExperimentConfig` from a config file (:func:`energyaction.config.read_config_file`; (``seeds`` may be a
-    count); ``overrides`` replace file values."""
+    """:class:`ExperimentConfig` from a config file (:func:`energyaction.config.read_config_file`;
+    ``seeds`` may be a count); ``overrides`` replace file values."""
     data = dict(read_config_file(path))
     data.update(overrides)
     if isinstance(data.get("seeds"), int) and not isinstance(data.get("seeds"), bool):
@@ -241,12 +241,13 @@ def run_stage1(cfg: ExperimentConfig, seed: int, kind: str, demo_files: Sequence
     from .train.stages import checkpoint_done, pretrain_unimanual, untrained_unimanual
     path = stage1_path(cfg, seed, kind)
     if checkpoint_done(path, cfg.pretrain_steps):   # resumed: the checkpoint keeps final_loss and rows
-        check_stage1_settings(cfg, path)
         from .checkpoint import load_checkpoint
-        extra = load_checkpoint(path).get("extra") or {}
+        ck = load_checkpoint(path)
+        check_stage1_settings(cfg, path, ck)
+        extra = ck.get("extra") or {}
         out = {"seed": seed, "kind": kind, "cached": True}
         out.update({k: extra[k] for k in ("final_loss", "rows") if extra.get(k) is not None})
-        if load_checkpoint(path)["config"].get("role") == "untrained":
+        if ck["config"].get("role") == "untrained":
             out["rows"] = 0
         return out
     t0 = time.perf_counter()
@@ -280,11 +281,12 @@ def _settings_mismatch(where: Path, differences: Mapping[str, Tuple[object, obje
                       f"or remove that folder")
 
 
-def check_stage1_settings(cfg: ExperimentConfig, path: Path) -> None:
-    """ValueError when the stage-1 checkpoint ``path`` has another network size than ``cfg``, or
-    was pre-trained on another number of demonstrations per task (recorded since this check)."""
+def check_stage1_settings(cfg: ExperimentConfig, path: Path, checkpoint: Optional[Mapping] = None) -> None:
+    """ValueError when the stage-1 checkpoint ``path`` (already loaded: ``checkpoint``) has another
+    network size than ``cfg``, or was pre-trained on another number of demonstrations per task
+    (recorded since this check)."""
     from .checkpoint import load_checkpoint
-    ck = load_checkpoint(path)
+    ck = checkpoint if checkpoint is not None else load_checkpoint(path)
     network = ((ck["config"].get("policy") or {}).get("network") or {})
     want = cfg.policy_fields()["network"]
     diff = {k: (network.get(k), v) for k, v in want.items() if k in network and network.get(k) != v}
