@@ -6,6 +6,7 @@
 """
 from __future__ import annotations
 
+
 from . import _core
 from ._validate import flag, real
 from .denoise import FieldMixin, as_field
@@ -29,9 +30,8 @@ class ComposedField(FieldMixin, _core.compose.ComposedField):
         parallel: bool, or None (default) for ``ComposedField.default_parallel()`` (True on a
             machine with more than one hardware thread). When True the right arm is evaluated on
             the process's shared helper thread (serially while another evaluator, e.g. a
-            :class:`energyaction.energy.CoordinationEnergy`, holds it) while the calling thread
-            evaluates the prior and the left arm (each core keeps its networks' weights in its
-            own cache); results are
+            :class:`energyaction.energy.CoordinationEnergy`, holds it) while the calling thread evaluates the prior and the left
+            arm (each core keeps its networks' weights in its own cache); results are
             bit-identical to ``parallel=False``. It applies only when ``right`` is a different
             object from ``left`` and ``prior``. Exceptions of either arm (Python ones included)
             propagate unchanged to the caller.
