@@ -3,9 +3,9 @@
 #include <atomic>
 #include <condition_variable>
 #include <exception>
-#include <memory>
 #include <mutex>
 #include <thread>
+#include <memory>
 #include <type_traits>
 #include <utility>
 #if defined(__x86_64__) || defined(__i386__)
