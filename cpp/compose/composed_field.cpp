@@ -149,12 +149,7 @@ void ComposedField::run_arms(LeftTask&& left_task, RightTask&& right_task) const
   HelperLease helper = parallel_ && right_distinct_ ? HelperLease::try_acquire() : HelperLease::try_acquire_none();
   if (helper) {
     const long before = helper->tasks_on_helper();
-    try {
-      helper->run(backoff_, left_task, right_task);
-    } catch (...) {
-      helper_evaluations_ += helper->tasks_on_helper() - before;  // count it even when a side threw
-      throw;
-    }
+    helper->run(backoff_, left_task, right_task);
     helper_evaluations_ += helper->tasks_on_helper() - before;
   } else {
     left_task();

@@ -194,12 +194,7 @@ void CoordinationEnergy::evaluate(const Eigen::Ref<const RowMatrixXd>& action,
   HelperLease helper = parallel_ && num_solves >= 2 ? HelperLease::try_acquire() : HelperLease::try_acquire_none();
   if (helper) {
     const long before = helper->tasks_on_helper();
-    try {
-      helper->run(backoff_, [&] { solve(0, half); }, [&] { solve(half, num_solves); });
-    } catch (...) {
-      helper_evaluations_.fetch_add(helper->tasks_on_helper() - before, std::memory_order_relaxed);
-      throw;
-    }
+    helper->run(backoff_, [&] { solve(0, half); }, [&] { solve(half, num_solves); });
     helper_evaluations_.fetch_add(helper->tasks_on_helper() - before, std::memory_order_relaxed);
   } else {
     solve(0, num_solves);

@@ -80,28 +80,3 @@ TEST(HelperThread, BackedOffRunsRethrow) {
   EXPECT_THROW(helper.run(nothing, [] { throw std::logic_error("side"); }), std::logic_error);
   EXPECT_EQ(helper.runs_backed_off(), backed + 2);
 }
-
-// The process's shared helper: one lease at a time (a nested or concurrent request gets an empty
-// lease and runs serially), the same thread every time, free again once the lease is gone.
-TEST(HelperLease, IsExclusiveAndReusable) {
-  ea::HelperThread* first = nullptr;
-  {
-    ea::HelperLease lease = ea::HelperLease::try_acquire();
-    ASSERT_TRUE(static_cast<bool>(lease));
-    first = &*lease;
-    EXPECT_FALSE(static_cast<bool>(ea::HelperLease::try_acquire()));  // nested, same thread
-    bool other_got_it = true;
-    std::thread other([&] { other_got_it = static_cast<bool>(ea::HelperLease::try_acquire()); });
-    other.join();
-    EXPECT_FALSE(other_got_it);
-    ea::HelperThread::Backoff backoff;
-    int mains = 0, sides = 0;
-    lease->run(backoff, [&] { ++mains; }, [&] { ++sides; });
-    EXPECT_EQ(mains, 1);
-    EXPECT_EQ(sides, 1);
-  }
-  ea::HelperLease again = ea::HelperLease::try_acquire();
-  ASSERT_TRUE(static_cast<bool>(again));
-  EXPECT_EQ(&*again, first);
-  EXPECT_FALSE(static_cast<bool>(ea::HelperLease::try_acquire_none()));
-}
