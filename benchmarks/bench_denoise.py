@@ -271,10 +271,6 @@ def main(argv=None):
         print(f"  default / single thread             {b_par / b_one:9.2f}x  (range {min(per_repeat):.2f}-{max(per_repeat):.2f}; "
               f"goal <= 1: the helper costs nothing)")
 
-        # The busy phase left the helper backing off (HelperThread: up to kBackoffRuns runs or 0.5 s,
-        # whichever ends first); let that end so batch 256 measures the helper, not its back-off.
-        time.sleep(0.6)
-
     B = 256
     xb = rng.standard_normal((B, PRIOR_DIM))
     cb = rng.standard_normal((B, 2 * ARM_COND))

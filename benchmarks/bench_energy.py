@@ -116,13 +116,7 @@ def make_policies(seed=0, hidden=256, depth=4, cond_dim=16):
     return left, right, compose.ComposedField(left, right, prior=prior, w_left=1.0, w_right=1.0)
 
 
-def per_action(fn, B, repeat=20, warmup_s=0.1):
-    """Best of ``repeat`` calls, µs per action, after ``warmup_s`` seconds of calls (the helper
-    thread and an idle core's clock need a moment to wake up)."""
-    if not _bench.QUICK:
-        t_end = time.perf_counter() + warmup_s
-        while time.perf_counter() < t_end:
-            fn()
+def per_action(fn, B, repeat=5):
     return best_time(fn, repeat) / B * 1e6
 
 
@@ -132,8 +126,6 @@ def bench_sampling(rng):
     coord = energy.CoordinationEnergy()
     total = energy.TotalEnergy(energy.CompositionalEnergy(left, right), coord, codec)
     guided = energy.GuidedField(comp, coord, codec)
-    # Baseline in the same run: the joint term's IK solves on the calling thread only (bit-identical).
-    guided_serial_ik = energy.GuidedField(comp, energy.CoordinationEnergy(parallel=False), codec)
     home = np.concatenate([kinematics.HOME_Q, kinematics.HOME_Q])
     print("== composed (+guided) action, 5 flow steps, 5 networks (256 x 4) per step (us per action)")
     # thresholds from 64 observations (50th / 90th percentile of the initial-step energy)
@@ -148,7 +140,6 @@ def bench_sampling(rng):
         x0 = dn.standard_normal(B, 20, 1)
         t_plain = per_action(lambda: dn.sample_flow(comp, 5, x0=x0, cond=c), B)
         t_guided = per_action(lambda: dn.sample_flow(guided, 5, x0=x0, cond=cond), B)
-        t_serial = per_action(lambda: dn.sample_flow(guided_serial_ik, 5, x0=x0, cond=cond), B)
         r1 = energy.sample_adaptive(guided, total, cond=cond, x0=x0, tau_low=cal.tau_low, tau_high=cal.tau_high)
         t_a1 = per_action(lambda: energy.sample_adaptive(guided, total, cond=cond, x0=x0, tau_low=cal.tau_low,
                                                      tau_high=cal.tau_high), B)
@@ -156,8 +147,6 @@ def bench_sampling(rng):
         t_a2 = per_action(lambda: energy.sample_early_stop(guided, total, cond=cond, x0=x0, tau_low=cal.tau_low), B)
         print(f"  batch {B:3d}: plain {t_plain:9.1f}   guided {t_guided:9.1f} ({t_guided / t_plain:4.2f}x plain)   "
               f"Alg.1 {t_a1:9.1f} (mean steps {r1.mean_steps:.2f})   Alg.2 {t_a2:9.1f} (mean steps {r2.mean_steps:.2f})")
-        print(f"             guided with the IK on one thread {t_serial:9.1f} ({t_serial / t_plain:4.2f}x plain; "
-              f"parallel IK {t_serial / t_guided:4.2f}x faster; helper took {coord.helper_evaluations} halves)")
     return left, right, total, coord
 
 

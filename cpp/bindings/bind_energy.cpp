@@ -1,7 +1,5 @@
 // energyaction._core.energy: action codec, coordination / compositional / total energies,
 // coordination guidance (GuidedField), landscapes, energy-aware samplers (docs/design.md §2, §4, §5).
-#include <optional>
-
 #include <pybind11/eigen.h>
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
@@ -189,20 +187,12 @@ void bind_energy(py::module_& m) {
 
   py::class_<CoordinationEnergy, std::shared_ptr<CoordinationEnergy>>(m, "CoordinationEnergy")
       .def(py::init([](const CoordinationParams& params, const py::object& left_chain, const py::object& right_chain,
-                       std::shared_ptr<nn::Network> weight_network, std::optional<bool> parallel) {
+                       std::shared_ptr<nn::Network> weight_network) {
              return std::make_shared<CoordinationEnergy>(params, chain_copy(left_chain, "left_chain"),
-                                                         chain_copy(right_chain, "right_chain"), weight_network,
-                                                         parallel.value_or(CoordinationEnergy::default_parallel()));
+                                                         chain_copy(right_chain, "right_chain"), weight_network);
            }),
-           py::arg("params"), py::arg("left_chain"), py::arg("right_chain"), py::arg("weight_network") = py::none(),
-           py::arg("parallel") = py::none(),
-           "parallel: split the joint term's IK solves with a helper thread (bit-identical; None: "
-           "default_parallel(), True with more than one hardware thread).")
+           py::arg("params"), py::arg("left_chain"), py::arg("right_chain"), py::arg("weight_network") = py::none())
       .def_property_readonly("params", &CoordinationEnergy::params)
-      .def_property_readonly("parallel", &CoordinationEnergy::parallel)
-      .def_property_readonly("helper_evaluations", &CoordinationEnergy::helper_evaluations,
-                             "Evaluations whose second half of IK solves ran on the helper thread.")
-      .def_static("default_parallel", &CoordinationEnergy::default_parallel)
       .def_property_readonly("has_weight_network", [](const CoordinationEnergy& e) { return e.weight_network() != nullptr; })
       .def(
           "evaluate",

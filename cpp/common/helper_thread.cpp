@@ -3,7 +3,6 @@
 #include <unistd.h>
 
 #include <chrono>
-#include <system_error>
 
 namespace ea {
 
@@ -42,15 +41,14 @@ long long HelperThread::now_ns() {
       .count();
 }
 
-void HelperThread::record(Backoff& backoff, bool on_helper, long long side_ns, long long wait_ns) {
+void HelperThread::record(bool on_helper, long long side_ns, long long wait_ns) {
   if (on_helper && wait_ns <= side_ns) {
-    backoff.strikes = 0;
+    strikes_ = 0;
     return;
   }
-  if (++backoff.strikes >= kStrikes) {
-    backoff.strikes = 0;
-    backoff.runs_left = kBackoffRuns;
-    backoff.until_ns = now_ns() + kBackoffMicroseconds * 1000;
+  if (++strikes_ >= kStrikes) {
+    strikes_ = 0;
+    backoff_ = kBackoffRuns;
   }
 }
 
@@ -106,38 +104,6 @@ void HelperThread::loop() {
     { const std::lock_guard<std::mutex> lock(mutex_); }
     done_.notify_one();
   }
-}
-
-// ------------------------------------------------------------------ the shared helper
-namespace {
-std::atomic<bool> g_leased{false};
-std::mutex g_create_mutex;                 // guards g_helper / g_helper_pid (taken by the lease holder only)
-std::unique_ptr<HelperThread> g_helper;   // joined at exit
-long g_helper_pid = 0;
-}  // namespace
-
-HelperLease HelperLease::try_acquire() {
-  bool expected = false;
-  if (!g_leased.compare_exchange_strong(expected, true, std::memory_order_acquire)) return HelperLease(nullptr);
-  const std::lock_guard<std::mutex> lock(g_create_mutex);
-  const long pid = static_cast<long>(::getpid());
-  if (!g_helper || g_helper_pid != pid) {  // first use, or a fork()ed child (the thread was not copied)
-    // In a fork()ed child the parent's helper object is abandoned, not destroyed: its thread does
-    // not exist here and its mutex may have been copied locked.
-    if (g_helper) (void)g_helper.release();
-    try {
-      g_helper = std::make_unique<HelperThread>();
-      g_helper_pid = pid;
-    } catch (const std::system_error&) {   // no thread available (resource limits): run serially
-      g_leased.store(false, std::memory_order_release);
-      return HelperLease(nullptr);
-    }
-  }
-  return HelperLease(g_helper.get());
-}
-
-HelperLease::~HelperLease() {
-  if (helper_) g_leased.store(false, std::memory_order_release);
 }
 
 }  // namespace ea

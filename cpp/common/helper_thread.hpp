@@ -5,7 +5,6 @@
 #include <exception>
 #include <mutex>
 #include <thread>
-#include <memory>
 #include <type_traits>
 #include <utility>
 #if defined(__x86_64__) || defined(__i386__)
@@ -34,10 +33,8 @@ inline void cpu_relax() {
 /// Back-off (issue 16): a run is a strike when the helper did not take side(), or the caller then
 /// waited for it longer than side() ran on it (it started side() more than main()'s duration late:
 /// the other core is busy, and running side() here would have been faster).
-/// After kStrikes consecutive strikes the next kBackoffRuns runs, or fewer if kBackoffMicroseconds
-/// pass first, execute main() then side() on the caller without waking the helper; then it is tried
-/// again (the time cap keeps a transient busy period from costing long runs, e.g. batch-256 samples
-/// of 15 ms, seconds of parallelism). So with the other core taken the
+/// After kStrikes consecutive strikes the next kBackoffRuns runs execute main() then side() on the
+/// caller without waking the helper; then it is tried again. So with the other core taken the
 /// helper costs (almost) nothing; results never depend on where side() ran.
 class HelperThread {
  public:
@@ -49,8 +46,6 @@ class HelperThread {
   static constexpr int kStrikes = 3;
   /// Runs executed on the caller alone after kStrikes strikes.
   static constexpr int kBackoffRuns = 256;
-  /// Longest back-off, microseconds (whichever of kBackoffRuns and this ends first).
-  static constexpr long long kBackoffMicroseconds = 500000;
 
   HelperThread();
   /// Stops and joins the helper (detaches it in a fork()ed child, where it does not exist).
@@ -58,24 +53,14 @@ class HelperThread {
   HelperThread(const HelperThread&) = delete;
   HelperThread& operator=(const HelperThread&) = delete;
 
-  /// Back-off state of one owner (see the class comment); run(main, side) uses the helper's own.
-  struct Backoff {
-    int strikes = 0;               ///< consecutive unhelpful runs
-    int runs_left = 0;             ///< runs left to execute on the caller alone
-    long long until_ns = 0;        ///< ... or until this time (steady clock, ns), whichever first
-    long runs_backed_off = 0;      ///< runs executed on the caller alone so far
-  };
-
   /// Runs main() here and side() concurrently (on the helper, or here after main() when the helper
   /// has not started it). Both always run to completion; then main()'s exception is rethrown if it
-  /// threw, else side()'s. backoff: the caller's back-off state (owners sharing one helper keep
-  /// their own, so one owner's unhelpful hand-offs do not switch off another's).
+  /// threw, else side()'s.
   template <typename Main, typename Side>
-  void run(Backoff& backoff, Main&& main, Side&& side) {
-    if (backoff.runs_left > 0 && now_ns() >= backoff.until_ns) backoff.runs_left = 0;  // time cap reached
-    if (backoff.runs_left > 0) {  // backing off: both here, main first (see the class comment)
-      --backoff.runs_left;
-      ++backoff.runs_backed_off;
+  void run(Main&& main, Side&& side) {
+    if (backoff_ > 0) {  // backing off: both here, main first (see the class comment)
+      --backoff_;
+      ++runs_backed_off_;
       std::exception_ptr main_error;
       try {
         main();
@@ -103,19 +88,15 @@ class HelperThread {
     }
     const auto t1 = now_ns();
     std::exception_ptr side_error = join();
-    record(backoff, tasks_on_helper() != before, last_task_ns_, now_ns() - t1);
+    record(tasks_on_helper() != before, last_task_ns_, now_ns() - t1);
     if (main_error) std::rethrow_exception(main_error);
     if (side_error) std::rethrow_exception(side_error);
-  }
-  template <typename Main, typename Side>
-  void run(Main&& main, Side&& side) {
-    run(own_backoff_, std::forward<Main>(main), std::forward<Side>(side));
   }
 
   /// Number of side() tasks the helper thread (not the caller) has run so far.
   long tasks_on_helper() const { return tasks_on_helper_.load(std::memory_order_relaxed); }
-  /// Runs of run(main, side) executed on the caller alone because of the back-off.
-  long runs_backed_off() const { return own_backoff_.runs_backed_off; }
+  /// Runs executed on the caller alone because of the back-off.
+  long runs_backed_off() const { return runs_backed_off_; }
 
  private:
   enum State : int { kIdle, kPosted, kRunning, kDone };
@@ -127,7 +108,7 @@ class HelperThread {
   static long long now_ns();
   /// Back-off bookkeeping of one run: did the helper take side(), how long side() ran on it, how
   /// long the caller waited in join() after main() (nanoseconds).
-  static void record(Backoff& backoff, bool on_helper, long long side_ns, long long wait_ns);
+  void record(bool on_helper, long long side_ns, long long wait_ns);
   template <typename Ready>
   bool spin_until(Ready&& ready) const;
 
@@ -141,35 +122,10 @@ class HelperThread {
   std::condition_variable posted_, done_;
   long owner_pid_ = 0;
   long long last_task_ns_ = 0;  // wall time of the helper's last side() (written before kDone)
-  Backoff own_backoff_;        // of run(main, side) (caller side only)
+  int strikes_ = 0;           // consecutive unhelpful runs (caller side only)
+  int backoff_ = 0;           // runs left to execute on the caller alone
+  long runs_backed_off_ = 0;
   std::thread thread_;
-};
-
-/// Exclusive use of the process's one shared helper thread (issue 16). Every parallel evaluator
-/// (compose::ComposedField, energy::CoordinationEnergy) borrows this one thread instead of starting
-/// its own, so evaluators that run one after the other in a decision (the composed field, then the
-/// coordination energy of a guided field) do not compete for the other core with two spinning
-/// helpers. A lease is exclusive: a caller that finds it taken (another thread, or a nested
-/// evaluation inside a leased task) gets an empty lease and runs both tasks itself. Each owner keeps
-/// its own HelperThread::Backoff. After fork() the child starts a helper of its own on first use.
-class HelperLease {
- public:
-  /// The shared helper if it is free (started on first use), else an empty lease (also when no
-  /// thread can be started).
-  static HelperLease try_acquire();
-  /// An empty lease (for callers that evaluate sequentially).
-  static HelperLease try_acquire_none() { return HelperLease(nullptr); }
-  HelperLease(HelperLease&& other) noexcept : helper_(std::exchange(other.helper_, nullptr)) {}
-  HelperLease& operator=(HelperLease&&) = delete;
-  HelperLease(const HelperLease&) = delete;
-  ~HelperLease();
-  explicit operator bool() const { return helper_ != nullptr; }
-  HelperThread& operator*() const { return *helper_; }
-  HelperThread* operator->() const { return helper_; }
-
- private:
-  explicit HelperLease(HelperThread* helper) : helper_(helper) {}
-  HelperThread* helper_ = nullptr;
 };
 
 }  // namespace ea

@@ -137,20 +137,28 @@ bool ComposedField::parallel() const {
 void ComposedField::set_parallel(bool parallel) {
   const std::lock_guard<std::mutex> lock(mutex_);
   parallel_ = parallel;
+  if (!parallel && helper_) {
+    helper_evaluations_done_ += helper_->tasks_on_helper();
+    helper_.reset();
+  }
 }
 
 long ComposedField::helper_evaluations() const {
   const std::lock_guard<std::mutex> lock(mutex_);
-  return helper_evaluations_;
+  return helper_evaluations_done_ + (helper_ ? helper_->tasks_on_helper() : 0);
 }
 
 template <typename LeftTask, typename RightTask>
 void ComposedField::run_arms(LeftTask&& left_task, RightTask&& right_task) const {
-  HelperLease helper = parallel_ && right_distinct_ ? HelperLease::try_acquire() : HelperLease::try_acquire_none();
-  if (helper) {
-    const long before = helper->tasks_on_helper();
-    helper->run(backoff_, left_task, right_task);
-    helper_evaluations_ += helper->tasks_on_helper() - before;
+  if (parallel_ && right_distinct_ && !helper_) {
+    try {
+      helper_ = std::make_unique<HelperThread>();
+    } catch (const std::system_error&) {
+      // No thread available (resource limits): evaluate sequentially.
+    }
+  }
+  if (parallel_ && right_distinct_ && helper_) {
+    helper_->run(left_task, right_task);
   } else {
     left_task();
     right_task();

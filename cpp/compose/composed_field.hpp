@@ -22,9 +22,8 @@ namespace ea::compose {
 /// for s <= prior_until only; above it the default prior [v_L(x_L|none); v_R(x_R|none)] takes its
 /// place, so the low-noise end of the integration is the arms' own (see docs/design.md §3).
 ///
-/// Parallel evaluation (default on multi-core machines): the right arm runs on the process's shared
-/// helper thread (HelperLease; run serially when another evaluator holds it) while the calling
-/// thread runs the prior and the left arm. When the prior
+/// Parallel evaluation (default on multi-core machines): the right arm runs on a persistent helper
+/// thread (HelperThread) while the calling thread runs the prior and the left arm. When the prior
 /// is a FlowPolicy, its network is split in two stages (split_op()): the calling thread runs the
 /// first ops and the left arm, the helper the right arm and then the prior's remaining ops, so the
 /// two threads stream about the same weight bytes. The combination is done afterwards in the same
@@ -64,7 +63,7 @@ class ComposedField : public denoise::Field {
   void set_prior_until(double prior_until);
   /// Whether parallel evaluation is requested (it applies when right is a different object from left).
   bool parallel() const;
-  /// Turn parallel evaluation on or off (the helper is the process's shared one, ea::HelperLease).
+  /// Turn parallel evaluation on or off; off stops the helper thread (started again on demand).
   void set_parallel(bool parallel);
   /// Right-arm evaluations that ran on the helper thread so far (0 when sequential).
   long helper_evaluations() const;
@@ -87,8 +86,8 @@ class ComposedField : public denoise::Field {
   bool parallel_ = false;
   bool right_distinct_ = false;  // right is not the same object as left (parallel may apply)
   mutable std::mutex mutex_;     // serialises concurrent callers (scratch and helper below)
-  mutable HelperThread::Backoff backoff_;           // of this field's hand-offs to the shared helper
-  mutable long helper_evaluations_ = 0;
+  mutable std::unique_ptr<HelperThread> helper_;  // started on first parallel evaluation
+  long helper_evaluations_done_ = 0;               // by helpers stopped by set_parallel(false)
   mutable denoise::FieldEval left_c_, left_u_, right_c_, right_u_, prior_eval_;
   std::unique_ptr<PriorStages> stages_;  // FlowPolicy prior: its two stages (scratch of its own)
 };

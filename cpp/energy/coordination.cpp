@@ -5,8 +5,6 @@
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
-#include <thread>
-#include <vector>
 
 #include "energy/action_codec.hpp"
 #include "kinematics/chain.hpp"
@@ -67,12 +65,8 @@ void check_chain(const std::shared_ptr<const kinematics::Chain>& chain, const ch
 CoordinationEnergy::CoordinationEnergy(const CoordinationParams& params,
                                        std::shared_ptr<const kinematics::Chain> left_chain,
                                        std::shared_ptr<const kinematics::Chain> right_chain,
-                                       std::shared_ptr<const nn::Network> weight_network, bool parallel)
-    : params_(params),
-      left_(std::move(left_chain)),
-      right_(std::move(right_chain)),
-      net_(std::move(weight_network)),
-      parallel_(parallel) {
+                                       std::shared_ptr<const nn::Network> weight_network)
+    : params_(params), left_(std::move(left_chain)), right_(std::move(right_chain)), net_(std::move(weight_network)) {
   params_.validate();
   check_chain(left_, "left_chain");
   check_chain(right_, "right_chain");
@@ -89,12 +83,6 @@ CoordinationEnergy::CoordinationEnergy(const CoordinationParams& params,
             "expected cond_dim 0, got " + std::to_string(net_->cond_dim()));
   }
 }
-
-CoordinationEnergy::~CoordinationEnergy() = default;
-
-bool CoordinationEnergy::default_parallel() { return std::thread::hardware_concurrency() > 1; }
-
-long CoordinationEnergy::helper_evaluations() const { return helper_evaluations_.load(std::memory_order_relaxed); }
 
 RowMatrixXd CoordinationEnergy::weights(const Eigen::Ref<const RowMatrixXd>& action,
                                         const Eigen::Ref<const RowMatrixXd>& history) const {
@@ -173,40 +161,13 @@ void CoordinationEnergy::evaluate(const Eigen::Ref<const RowMatrixXd>& action,
   ik_opt.num_restarts = 0;
   const kinematics::Chain* chains[2] = {left_.get(), right_.get()};
 
-  // Joint term, first pass: IK of both arms of every row from the current joints, the (row, arm)
-  // pairs split between this thread and the helper (independent solves: bit-identical either way).
-  const Eigen::Index num_solves = 2 * B;
-  std::vector<Eigen::Vector4d> q_unit(num_solves);
-  std::vector<double> q_norm(num_solves);
-  auto solve = [&](Eigen::Index begin, Eigen::Index end) {
-    for (Eigen::Index t = begin; t < end; ++t) {
-      const Eigen::Index b = t / 2;
-      const int arm = static_cast<int>(t % 2);
-      const Eigen::Isometry3d T = target_pose(action.row(b).data() + 8 * arm, q_unit[t], q_norm[t]);
-      const Eigen::VectorXd j0 = joints.row(broadcast_row(joints, b)).segment<kArmJoints>(kArmJoints * arm).transpose();
-      const kinematics::IkResult r = chains[arm]->ik(T, j0, ik_opt);
-      out.joints.row(b).segment<kArmJoints>(kArmJoints * arm) = r.q.transpose();
-      out.ik_converged(b, arm) = r.converged ? 1 : 0;
-      out.ik_error(b, arm) = r.position_error;
-    }
-  };
-  const Eigen::Index half = num_solves / 2;
-  HelperLease helper = parallel_ && num_solves >= 2 ? HelperLease::try_acquire() : HelperLease::try_acquire_none();
-  if (helper) {
-    const long before = helper->tasks_on_helper();
-    helper->run(backoff_, [&] { solve(0, half); }, [&] { solve(half, num_solves); });
-    helper_evaluations_.fetch_add(helper->tasks_on_helper() - before, std::memory_order_relaxed);
-  } else {
-    solve(0, num_solves);
-  }
-
   Eigen::Matrix<double, 2, 3> p;
   std::array<Eigen::Matrix<double, 2, 3>, 3> p_hist;
   Eigen::Matrix<double, 5, 1> pos_values;
   Eigen::Matrix<double, 5, 6> pos_grad;
   Eigen::Matrix<double, kNumTerms, kBimanualActionDim> term_grad;
   for (Eigen::Index b = 0; b < B; ++b) {
-    const Eigen::Index hb = broadcast_row(history, b);
+    const Eigen::Index hb = broadcast_row(history, b), jb = broadcast_row(joints, b);
     const Eigen::Matrix<double, 1, kBimanualActionDim> a = action.row(b);
     for (int arm = 0; arm < 2; ++arm) {
       p.row(arm) = a.segment<3>(8 * arm);
@@ -231,9 +192,19 @@ void CoordinationEnergy::evaluate(const Eigen::Ref<const RowMatrixXd>& action,
       if (hand_mode) term_grad.row(kEndEffector) = -2.0 * hand_hinge * hand_grad.transpose();
     }
 
-    // Joint term, second pass: the IK solutions of the first.
+    // Joint term: IK of both arms from the current joints.
     Eigen::VectorXd j[2];
-    for (int arm = 0; arm < 2; ++arm) j[arm] = out.joints.row(b).segment<kArmJoints>(kArmJoints * arm).transpose();
+    Eigen::Vector4d q_unit[2];
+    double q_norm[2];
+    for (int arm = 0; arm < 2; ++arm) {
+      const Eigen::Isometry3d T = target_pose(a.data() + 8 * arm, q_unit[arm], q_norm[arm]);
+      const Eigen::VectorXd j0 = joints.row(jb).segment<kArmJoints>(kArmJoints * arm).transpose();
+      const kinematics::IkResult r = chains[arm]->ik(T, j0, ik_opt);
+      j[arm] = r.q;
+      out.joints.row(b).segment<kArmJoints>(kArmJoints * arm) = r.q.transpose();
+      out.ik_converged(b, arm) = r.converged ? 1 : 0;
+      out.ik_error(b, arm) = r.position_error;
+    }
     Eigen::VectorXd grad_j[2];
     double hinge = 0.0;
     if (!link_mode) {
@@ -257,8 +228,8 @@ void CoordinationEnergy::evaluate(const Eigen::Ref<const RowMatrixXd>& action,
     if (want_grad && hinge > 0.0)
       for (int arm = 0; arm < 2; ++arm) {
         Eigen::Matrix<double, 8, 1> g_arm = Eigen::Matrix<double, 8, 1>::Zero();
-        backprop_through_ik(*chains[arm], j[arm], grad_j[arm], q_unit[2 * b + arm], q_norm[2 * b + arm],
-                            params_.pinv_damping, g_arm.data());
+        backprop_through_ik(*chains[arm], j[arm], grad_j[arm], q_unit[arm], q_norm[arm], params_.pinv_damping,
+                            g_arm.data());
         term_grad.block<1, 8>(kJoint, 8 * arm) = g_arm.transpose();
       }
 

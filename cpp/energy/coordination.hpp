@@ -29,11 +29,9 @@
 /// E_coord = lam Σ_k w_k E_k with w held constant (stop-gradient) for the gradient.
 #include <Eigen/Core>
 #include <array>
-#include <atomic>
 #include <memory>
 #include <string>
 
-#include "common/helper_thread.hpp"
 #include "common/types.hpp"
 
 namespace ea::kinematics {
@@ -131,23 +129,11 @@ void position_terms(const Eigen::Matrix<double, 2, 3>& p, const std::array<Eigen
 
 /// E_coord with both arms' kinematic chains (world base poses already set) and an optional
 /// weight network (input 22, output 6; float32 nn runtime). Immutable and safe to share.
-///
-/// parallel (issue 16): the joint term's IK solves (2 per row: B×2 (row, arm) pairs, in that order)
-/// are split in two halves, the second run on the process's shared helper thread (ea::HelperLease,
-/// with the HelperThread back-off on a busy machine). Every solve is independent, so results are
-/// bit-identical to parallel = false. A caller that finds the helper leased solves serially.
 class CoordinationEnergy {
  public:
   CoordinationEnergy(const CoordinationParams& params, std::shared_ptr<const kinematics::Chain> left_chain,
                      std::shared_ptr<const kinematics::Chain> right_chain,
-                     std::shared_ptr<const nn::Network> weight_network = nullptr, bool parallel = default_parallel());
-  ~CoordinationEnergy();
-
-  /// True on a machine with more than one hardware thread.
-  static bool default_parallel();
-  bool parallel() const { return parallel_; }
-  /// Evaluations whose second half of IK solves ran on the helper thread (not on the caller).
-  long helper_evaluations() const;
+                     std::shared_ptr<const nn::Network> weight_network = nullptr);
 
   const CoordinationParams& params() const { return params_; }
   const std::shared_ptr<const kinematics::Chain>& left_chain() const { return left_; }
@@ -165,9 +151,6 @@ class CoordinationEnergy {
   CoordinationParams params_;
   std::shared_ptr<const kinematics::Chain> left_, right_;
   std::shared_ptr<const nn::Network> net_;
-  bool parallel_;
-  mutable HelperThread::Backoff backoff_;     // of this energy's hand-offs (touched under the lease only)
-  mutable std::atomic<long> helper_evaluations_{0};
 };
 
 }  // namespace ea::energy

@@ -38,13 +38,6 @@ def real(name: str, value: Any) -> float:
     return v
 
 
-def flag(name: str, value: Any) -> bool:
-    """A bool (numpy bools accepted; 0 / 1 and other truthy values are not)."""
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    raise ValueError(f"{name}: expected a bool, got {value!r}")
-
-
 def seed(value: Any, name: str = "seed") -> int:
     """A random seed: an integer in [0, 2**64)."""
     v = integer(name, value, 0, None)

@@ -6,12 +6,19 @@
 """
 from __future__ import annotations
 
+import numpy as np
 
 from . import _core
-from ._validate import flag, real
+from ._validate import real
 from .denoise import FieldMixin, as_field
 
 __all__ = ["ComposedField"]
+
+
+def _flag(name, value) -> bool:
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    raise ValueError(f"{name}: expected a bool, got {value!r}")
 
 
 class ComposedField(FieldMixin, _core.compose.ComposedField):
@@ -29,8 +36,7 @@ class ComposedField(FieldMixin, _core.compose.ComposedField):
         w_left, w_right: finite weights of the arms' conditional-minus-unconditional terms.
         parallel: bool, or None (default) for ``ComposedField.default_parallel()`` (True on a
             machine with more than one hardware thread). When True the right arm is evaluated on
-            the process's shared helper thread (serially while another evaluator, e.g. a
-            :class:`energyaction.energy.CoordinationEnergy`, holds it) while the calling thread evaluates the prior and the left
+            a persistent helper thread while the calling thread evaluates the prior and the left
             arm (each core keeps its networks' weights in its own cache); results are
             bit-identical to ``parallel=False``. It applies only when ``right`` is a different
             object from ``left`` and ``prior``. Exceptions of either arm (Python ones included)
@@ -56,7 +62,7 @@ class ComposedField(FieldMixin, _core.compose.ComposedField):
         right_field = left_field if right is left else as_field(right)
         super().__init__(left_field, right_field, None if prior is None else as_field(prior),
                          real("w_left", w_left), real("w_right", w_right),
-                         None if parallel is None else flag("parallel", parallel), real("prior_until", prior_until))
+                         None if parallel is None else _flag("parallel", parallel), real("prior_until", prior_until))
 
     def set_weights(self, w_left: float, w_right: float) -> None:
         """Set both arm weights (finite; negative subtracts that arm's guidance)."""
@@ -69,7 +75,7 @@ class ComposedField(FieldMixin, _core.compose.ComposedField):
 
     @parallel.setter
     def parallel(self, value) -> None:
-        _core.compose.ComposedField.parallel.fset(self, flag("parallel", value))
+        _core.compose.ComposedField.parallel.fset(self, _flag("parallel", value))
 
     @property
     def prior_until(self) -> float:

@@ -52,7 +52,7 @@ import numpy as np
 
 from . import _core
 from .action import BimanualCodec
-from ._validate import flag, integer, real
+from ._validate import integer, real
 from ._validate import seed as seed_arg
 from .denoise import MAX_STEPS, FieldMixin, as_field, prepare_sampler_inputs
 
@@ -321,13 +321,10 @@ class CoordinationEnergy:
         weight_network: :class:`energyaction.nn.Network` with input_dim 22 ``[a_L; a_R; v_L; v_R]``
             (external, metres), output_dim 6 (logits in :data:`TERM_NAMES` order), cond_dim 0;
             None: uniform weights 1/6.
-        parallel: bool, or None (default) for True on a machine with more than one hardware thread:
-            the joint term's IK solves (two per candidate) are split with the process's shared helper
-            thread, which backs off when the other core is busy. Bit-identical to ``parallel=False``.
     """
 
     def __init__(self, params: Optional[CoordinationParams] = None, *, left_chain=None, right_chain=None,
-                 weight_network=None, parallel=None):
+                 weight_network=None):
         from . import kinematics
 
         self.params = CoordinationParams() if params is None else params
@@ -338,18 +335,7 @@ class CoordinationEnergy:
         self.weight_network = weight_network
         self._c = _e.CoordinationEnergy(self.params._to_core(), _core_chain(left, "left_chain"),
                                         _core_chain(right, "right_chain"),
-                                        _core_network(weight_network, "weight_network"),
-                                        None if parallel is None else flag("parallel", parallel))
-
-    @property
-    def parallel(self) -> bool:
-        """Whether the IK solves are split with the helper thread (fixed at construction)."""
-        return self._c.parallel
-
-    @property
-    def helper_evaluations(self) -> int:
-        """Evaluations whose second half of IK solves ran on the helper thread so far."""
-        return self._c.helper_evaluations
+                                        _core_network(weight_network, "weight_network"))
 
     def evaluate(self, action, history, joints, gradient: str = "total") -> CoordinationResult:
         """E_coord of candidates ``action`` (B, 16); ``history`` (B, 48) and ``joints`` (B, 14), or one

@@ -54,20 +54,6 @@ TEST(HelperThread, BacksOffWhenTheHandOffDoesNotPayAndRetriesLater) {
   EXPECT_EQ(sides, kStrikes + kBackoff + 1);
 }
 
-// The back-off also ends once kBackoffMicroseconds have passed, however few runs it has taken (long
-// runs, e.g. batch-256 samples, would otherwise run alone for seconds after a transient busy period).
-TEST(HelperThread, BackOffEndsAfterItsTimeCap) {
-  ea::HelperThread helper;
-  auto nothing = [] {};
-  auto slow = [] { std::this_thread::sleep_for(std::chrono::microseconds(200)); };
-  for (int i = 0; i < ea::HelperThread::kStrikes; ++i) helper.run(nothing, slow);
-  helper.run(nothing, slow);
-  EXPECT_EQ(helper.runs_backed_off(), 1);  // backing off
-  std::this_thread::sleep_for(std::chrono::microseconds(ea::HelperThread::kBackoffMicroseconds + 50000));
-  helper.run(nothing, slow);
-  EXPECT_EQ(helper.runs_backed_off(), 1);  // the time cap ended it: the helper was tried again
-}
-
 // Exceptions still reach the caller while backing off (main's first).
 TEST(HelperThread, BackedOffRunsRethrow) {
   ea::HelperThread helper;

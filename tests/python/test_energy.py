@@ -1,5 +1,4 @@
 """energyaction.energy: coordination terms and gradients, E_comp, E_total, guidance (Python surface)."""
-import os
 import numpy as np
 import pytest
 
@@ -263,42 +262,3 @@ def test_parameter_defaults_have_one_source():
         for f in dataclasses.fields(py_cls):
             want = getattr(core, f.name)
             assert getattr(py_cls(), f.name) == (tuple(want) if isinstance(want, list) else want), f.name
-
-
-@pytest.mark.parametrize("mode", [dict(), dict(joint_mode="link_distance", d_link=0.2, ee_mode="hand_capsules")])
-@pytest.mark.parametrize("batch", [1, 2, 7])
-def test_parallel_ik_is_bit_identical_to_sequential(chains, rng, mode, batch):
-    """parallel=True splits the joint term's IK solves with a helper thread (issue 16): every output,
-    per-term gradients included, equals the single-threaded evaluation bit for bit."""
-    a, h, j = scene(chains, [0.5, 0.03, 0.3], [0.52, -0.03, 0.33], [0, -0.05, 0], [0, 0.05, 0])
-    actions = a + 0.03 * rng.standard_normal((batch, 16))
-    joints = j + 0.05 * rng.standard_normal((batch, 14))
-    params = energy.CoordinationParams(d_joint=3.0, **mode)  # joint hinge active: backprop through IK runs
-    seq = energy.CoordinationEnergy(params, left_chain=chains[0], right_chain=chains[1], parallel=False)
-    par = energy.CoordinationEnergy(params, left_chain=chains[0], right_chain=chains[1], parallel=True)
-    assert not seq.parallel and par.parallel
-    ref = seq.evaluate(actions, h, joints, gradient="per_term")
-    assert np.any(ref.term("joint") > 0)
-    # The split runs on every call; whether the helper or the caller (a busy machine) solves the
-    # second half is up to the scheduler, and the results must not depend on it.
-    for _ in range(20):
-        got = par.evaluate(actions, h, joints, gradient="per_term")
-        for field in ("energy", "terms", "weights", "grad", "term_grads", "joints", "ik_converged", "ik_error",
-                      "link_distance", "hand_clearance"):
-            if getattr(ref, field) is not None:
-                np.testing.assert_array_equal(getattr(got, field), getattr(ref, field), err_msg=field)
-    assert seq.helper_evaluations == 0
-    assert energy.CoordinationEnergy(left_chain=chains[0], right_chain=chains[1]).parallel == (os.cpu_count() > 1)
-    with pytest.raises(ValueError, match=r"^parallel: expected a bool"):
-        energy.CoordinationEnergy(left_chain=chains[0], right_chain=chains[1], parallel=1)
-
-
-def test_parallel_ik_error_reaches_the_caller(chains):
-    """An exception in the half solved on the helper (a non-finite action reaches the IK only there)
-    is raised on the caller, and the energy stays usable."""
-    a, h, j = scene(chains, [0.5, 0.03, 0.3], [0.52, -0.03, 0.33], [0, -0.05, 0], [0, 0.05, 0])
-    par = energy.CoordinationEnergy(left_chain=chains[0], right_chain=chains[1], parallel=True)
-    with pytest.raises(ValueError, match="action"):
-        par.evaluate(np.stack([a, np.full(16, np.nan)]), h, j)
-    r = par.evaluate(np.stack([a, a]), h, j)
-    assert np.all(np.isfinite(r.energy))
