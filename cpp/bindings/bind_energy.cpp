@@ -5,7 +5,10 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <functional>
+
 #include "bindings/field_binding.hpp"
+#include "bindings/value_struct.hpp"
 #include "energy/energy_aware.hpp"
 #include "energy/action_codec.hpp"
 #include "energy/compositional.hpp"
@@ -75,20 +78,19 @@ std::shared_ptr<const kinematics::Chain> chain_copy(const py::object& chain, con
   return std::make_shared<const kinematics::Chain>(chain.cast<const kinematics::Chain&>());
 }
 
-py::dict coordination_dict(const CoordinationEval& ev) {
-  py::dict d;
-  d["energy"] = to_numpy(ev.energy);
-  d["terms"] = to_numpy(ev.terms);
-  d["weights"] = to_numpy(ev.weights);
-  d["grad"] = to_numpy(ev.grad);
-  d["term_grads"] = to_numpy(ev.term_grads);
-  d["joints"] = to_numpy(ev.joints);
-  RowMatrixXd conv = ev.ik_converged.cast<double>().matrix();
-  d["ik_converged"] = to_numpy(conv);
-  d["ik_error"] = to_numpy(ev.ik_error);
-  d["link_distance"] = to_numpy(ev.link_distance);
-  d["hand_clearance"] = to_numpy(ev.hand_clearance);
-  return d;
+py::array_t<bool> to_numpy_bool(const Eigen::ArrayXXi& m) {
+  py::array_t<bool> a({m.rows(), m.cols()});
+  auto out = a.mutable_unchecked<2>();
+  for (Eigen::Index i = 0; i < m.rows(); ++i)
+    for (Eigen::Index j = 0; j < m.cols(); ++j) out(i, j) = m(i, j) != 0;
+  return a;
+}
+
+/// An array, or None where the evaluation did not compute it (empty).
+template <class M>
+py::object optional_numpy(const M& m) {
+  if (m.size() == 0) return py::none();
+  return to_numpy(m);
 }
 
 py::dict total_dict(const TotalEval& ev) {
@@ -151,31 +153,64 @@ void bind_energy(py::module_& m) {
       .def("decode_vjp", &BimanualCodec::decode_vjp, py::arg("x"), py::arg("grad_action"));
 
   // ---------------------------------------------------------------- coordination
-  py::class_<CoordinationParams>(m, "CoordinationParams")
-      .def(py::init<>())
-      .def_readwrite("d_ee", &CoordinationParams::d_ee)
-      .def_readwrite("d_joint", &CoordinationParams::d_joint)
-      .def_readwrite("d_link", &CoordinationParams::d_link)
-      .def_property(
-          "joint_mode", [](const CoordinationParams& p) { return joint_mode_name(p.joint_mode); },
-          [](CoordinationParams& p, const std::string& mode) { p.joint_mode = parse_joint_mode(mode); })
-      .def_property(
-          "ee_mode", [](const CoordinationParams& p) { return ee_mode_name(p.ee_mode); },
-          [](CoordinationParams& p, const std::string& mode) { p.ee_mode = parse_ee_mode(mode); })
-      .def_readwrite("d_hand", &CoordinationParams::d_hand)
-      .def_readwrite("hand_half_width", &CoordinationParams::hand_half_width)
-      .def_readwrite("hand_radius", &CoordinationParams::hand_radius)
-      .def_readwrite("hand_offset", &CoordinationParams::hand_offset)
-      .def_readwrite("sync_eps", &CoordinationParams::sync_eps)
-      .def_readwrite("distance_eps", &CoordinationParams::distance_eps)
-      .def_readwrite("lam", &CoordinationParams::lam)
-      .def_readwrite("temperature", &CoordinationParams::temperature)
-      .def_readwrite("ik_max_iterations", &CoordinationParams::ik_max_iterations)
-      .def_readwrite("ik_position_tolerance", &CoordinationParams::ik_position_tolerance)
-      .def_readwrite("ik_orientation_tolerance", &CoordinationParams::ik_orientation_tolerance)
-      .def_readwrite("ik_damping", &CoordinationParams::ik_damping)
-      .def_readwrite("pinv_damping", &CoordinationParams::pinv_damping)
-      .def("validate", &CoordinationParams::validate);
+  using bindings::int_field;
+  using bindings::real_field;
+  using bindings::ValueField;
+  auto str_field = [](const char* name, const char* doc, std::function<std::string(const CoordinationParams&)> get,
+                      std::function<void(CoordinationParams&, const std::string&)> set, const char* expected) {
+    const std::string n = name, want = expected;
+    return ValueField<CoordinationParams>{
+        n, doc, [get](const CoordinationParams& p) { return py::object(py::str(get(p))); },
+        [n, want, set](CoordinationParams& p, const py::handle& v) {
+          if (!py::isinstance<py::str>(v))
+            throw py::value_error(n + ": expected " + want + ", got " + py::repr(v).cast<std::string>());
+          set(p, v.cast<std::string>());
+        }};
+  };
+  using P = CoordinationParams;
+  bindings::bind_value_struct<P>(
+      m, "CoordinationParams",
+      "Parameters of E_coord (units: m, rad; docs/design.md section 4). Defaults: the authors' code where "
+      "the paper and the code differ (d_ee 0.15 m and d_joint 0.12 rad; paper 0.001).",
+      {
+          real_field<P>("d_ee", &P::d_ee, "End-effector safety distance (m), ee_mode 'tcp_distance'."),
+          real_field<P>("d_joint", &P::d_joint, "Joint-space safety distance (rad), joint_mode 'joint_space'."),
+          real_field<P>("d_link", &P::d_link, "Capsule-surface clearance (m), joint_mode 'link_distance'."),
+          str_field(
+              "joint_mode", "'joint_space' (paper, reference) or 'link_distance' (capsule clearance of the arms).",
+              [](const P& p) { return joint_mode_name(p.joint_mode); },
+              [](P& p, const std::string& v) { p.joint_mode = parse_joint_mode(v); },
+              "'joint_space' or 'link_distance'"),
+          str_field("ee_mode",
+                    "'tcp_distance' (paper, reference: d_ee - |p_L - p_R|) or 'hand_capsules' (d_hand - clearance "
+                    "of the two hands' capsules: parallel hands side by side touch at a TCP distance of 0.2 m, "
+                    "hands facing each other far closer, which no single d_ee separates).",
+                    [](const P& p) { return ee_mode_name(p.ee_mode); },
+                    [](P& p, const std::string& v) { p.ee_mode = parse_ee_mode(v); },
+                    "'tcp_distance' or 'hand_capsules'"),
+          real_field<P>("d_hand", &P::d_hand,
+                        "Hand-capsule surface clearance (m) below which E_ee fires, ee_mode 'hand_capsules' (the "
+                        "experts keep >= 0.040 m at every keypose of the 13 bimanual tasks)."),
+          real_field<P>("hand_half_width", &P::hand_half_width,
+                        "Hand capsule: segment half-length (m) along the hand's y axis."),
+          real_field<P>("hand_radius", &P::hand_radius, "Hand capsule radius (m)."),
+          real_field<P>("hand_offset", &P::hand_offset,
+                        "Distance (m) of the hand capsule's centre behind the TCP along the hand's z axis (with "
+                        "half width and radius it encloses the Panda hand's collision box)."),
+          real_field<P>("sync_eps", &P::sync_eps,
+                        "Smooth-norm epsilon of the sync term (m): direction differences of motions much smaller "
+                        "than this fade out."),
+          real_field<P>("distance_eps", &P::distance_eps, "Smooth-norm epsilon of the distance terms (m or rad)."),
+          real_field<P>("lam", &P::lam, "Global scale of E_coord."),
+          real_field<P>("temperature", &P::temperature, "Softmax temperature of the adaptive weights."),
+          int_field<P>("ik_max_iterations", &P::ik_max_iterations, "IK iterations of the joint term (>= 1)."),
+          real_field<P>("ik_position_tolerance", &P::ik_position_tolerance, "IK position tolerance (m)."),
+          real_field<P>("ik_orientation_tolerance", &P::ik_orientation_tolerance, "IK orientation tolerance (rad)."),
+          real_field<P>("ik_damping", &P::ik_damping, "Levenberg-Marquardt damping mu_0 of the IK iterations (m^2)."),
+          real_field<P>("pinv_damping", &P::pinv_damping,
+                        "Damping of J^+ in the joint term's gradient (sigma / (sigma^2 + pinv_damping^2))."),
+      },
+      /*frozen=*/false);
 
   m.def(
       "hand_clearance",
@@ -184,6 +219,56 @@ void bind_energy(py::module_& m) {
       },
       py::arg("action"), py::arg("params"),
       "Hand-capsule clearance (m) of B bimanual actions (B×16), params' hand geometry.");
+
+  py::class_<CoordinationEval>(m, "CoordinationEval",
+                               "Output of CoordinationEnergy.evaluate for B candidate actions. Each attribute "
+                               "returns a new numpy array (float64 unless stated).")
+      .def_property_readonly(
+          "energy", [](const CoordinationEval& e) { return to_numpy(e.energy); }, "(B,) E_coord = lam sum_k w_k E_k.")
+      .def_property_readonly(
+          "terms", [](const CoordinationEval& e) { return to_numpy(e.terms); }, "(B, 6) raw terms E_k (TERM_NAMES).")
+      .def_property_readonly(
+          "weights", [](const CoordinationEval& e) { return to_numpy(e.weights); },
+          "(B, 6) softmax weights w_k (rows sum to 1).")
+      .def_property_readonly(
+          "grad", [](const CoordinationEval& e) { return optional_numpy(e.grad); },
+          "(B, 16) dE_coord/da, or None (gradient 'none').")
+      .def_property_readonly(
+          "term_grads",
+          [](const CoordinationEval& e) -> py::object {
+            if (e.term_grads.size() == 0) return py::none();
+            return to_numpy(e.term_grads).attr("reshape")(e.term_grads.rows(), kNumTerms, kBimanualActionDim);
+          },
+          "(B, 6, 16) dE_k/da (gradient 'per_term'), else None.")
+      .def_property_readonly(
+          "joints", [](const CoordinationEval& e) { return to_numpy(e.joints); },
+          "(B, 14) IK solutions [j_L; j_R] (rad).")
+      .def_property_readonly(
+          "ik_converged", [](const CoordinationEval& e) { return to_numpy_bool(e.ik_converged); },
+          "(B, 2) bool: the arm's IK met both tolerances.")
+      .def_property_readonly(
+          "ik_error", [](const CoordinationEval& e) { return to_numpy(e.ik_error); },
+          "(B, 2) final IK position errors (m).")
+      .def_property_readonly(
+          "link_distance", [](const CoordinationEval& e) { return optional_numpy(e.link_distance); },
+          "(B,) min capsule distance between the arms (m), joint_mode 'link_distance'; else None.")
+      .def_property_readonly(
+          "hand_clearance", [](const CoordinationEval& e) { return optional_numpy(e.hand_clearance); },
+          "(B,) hand-capsule clearance (m), ee_mode 'hand_capsules'; else None.")
+      .def(
+          "term",
+          [](const CoordinationEval& e, const std::string& name) {
+            const auto& names = term_names();
+            for (int k = 0; k < kNumTerms; ++k)
+              if (names[k] == name) return Eigen::VectorXd(e.terms.col(k));
+            std::string valid;
+            for (int k = 0; k < kNumTerms; ++k) valid += (k ? ", '" : "'") + std::string(names[k]) + "'";
+            throw std::invalid_argument("name: expected one of " + valid + ", got '" + name + "'");
+          },
+          py::arg("name"), "(B,) values of the term `name` (one of TERM_NAMES).")
+      .def("__repr__", [](const CoordinationEval& e) {
+        return "CoordinationEval(B=" + std::to_string(e.energy.size()) + ")";
+      });
 
   py::class_<CoordinationEnergy, std::shared_ptr<CoordinationEnergy>>(m, "CoordinationEnergy")
       .def(py::init([](const CoordinationParams& params, const py::object& left_chain, const py::object& right_chain,
@@ -204,7 +289,7 @@ void bind_energy(py::module_& m) {
               py::gil_scoped_release release;
               e.evaluate(action, history, joints, mode, ev);
             }
-            return coordination_dict(ev);
+            return ev;
           },
           py::arg("action"), py::arg("history"), py::arg("joints"), py::arg("gradient") = "total")
       .def(
@@ -274,28 +359,63 @@ void bind_energy(py::module_& m) {
           py::arg("x1"), py::arg("cond"));
 
   // ---------------------------------------------------------------- guidance
-  py::class_<GammaSchedule>(m, "GammaSchedule")
-      .def(py::init([](double gamma_max, double power, double s_start, double s_end, double max_norm,
-                       const std::vector<double>& fixed_weights) {
-             GammaSchedule g{gamma_max, power, s_start, s_end, max_norm};
-             if (static_cast<int>(fixed_weights.size()) != kNumTerms)
-               throw std::invalid_argument("fixed_weights: expected " + std::to_string(kNumTerms) + " values, got " +
-                                           std::to_string(fixed_weights.size()));
-             std::copy(fixed_weights.begin(), fixed_weights.end(), g.fixed_weights.begin());
-             g.validate();
-             return g;
-           }),
-           py::arg("gamma_max") = 1.0, py::arg("power") = 2.0, py::arg("s_start") = 0.0, py::arg("s_end") = 1.0,
-           py::arg("max_norm") = 1.0, py::arg("fixed_weights") = std::vector<double>(kNumTerms, 0.0))
-      .def_property_readonly("fixed_weights", [](const GammaSchedule& g) {
-        return std::vector<double>(g.fixed_weights.begin(), g.fixed_weights.end());
-      })
-      .def_readonly("gamma_max", &GammaSchedule::gamma_max)
-      .def_readonly("power", &GammaSchedule::power)
-      .def_readonly("s_start", &GammaSchedule::s_start)
-      .def_readonly("s_end", &GammaSchedule::s_end)
-      .def_readonly("max_norm", &GammaSchedule::max_norm)
-      .def("__call__", &GammaSchedule::operator(), py::arg("s"));
+  using G = GammaSchedule;
+  ValueField<G> fixed_weights_field{
+      "fixed_weights",
+      "Fixed, non-learned guidance weight beta_k >= 0 of each term (6 values, TERM_NAMES order).",
+      [](const G& g) {
+        py::tuple t(kNumTerms);
+        for (int k = 0; k < kNumTerms; ++k) t[k] = py::float_(g.fixed_weights[k]);
+        return py::object(t);
+      },
+      [](G& g, const py::handle& v) {
+        const std::string expected = "fixed_weights: expected " + std::to_string(kNumTerms) +
+                                     " finite values >= 0 in the order of TERM_NAMES, got " +
+                                     py::repr(v).cast<std::string>();
+        if (py::isinstance<py::str>(v) || py::isinstance<py::bytes>(v) || !py::isinstance<py::iterable>(v))
+          throw py::value_error(expected);
+        const py::list values(py::reinterpret_borrow<py::iterable>(v));
+        if (static_cast<int>(values.size()) != kNumTerms) throw py::value_error(expected);
+        for (int k = 0; k < kNumTerms; ++k) {
+          double b = 0.0;
+          try {
+            b = bindings::to_real("fixed_weights", values[k]);
+          } catch (const py::value_error&) {
+            throw py::value_error(expected);
+          }
+          if (b < 0.0) throw py::value_error(expected);
+          g.fixed_weights[k] = b;
+        }
+      }};
+  bindings::bind_value_struct<G>(
+      m, "GammaSchedule",
+      "Guidance strength gamma(s) = gamma_max * ((s - s_start) / (s_end - s_start))**power on [s_start, s_end], "
+      "0 outside (power 0: constant). The guidance velocity gamma(s) J_dec^T grad E_coord is clipped per row to "
+      "norm max_norm (internal units per unit s; inf disables).\n\n"
+      "Default gamma_max 1, power 2 on [0, 1], max_norm 1: off at s = 0 (x1_hat is pure noise there), growing "
+      "quadratically; the clip bounds a 5-step sampler's correction to about 0.1 m per step where E_coord is "
+      "stiff (the sync term at small velocities). gamma_max 0 is exact composition. These are the library's "
+      "neutral defaults; the evaluated methods use energyaction.eval.methods.MethodOptions (gamma_max, "
+      "ee_weight; measured ablation in docs/results/README.md).\n\n"
+      "fixed_weights (6 values >= 0, TERM_NAMES order) add a fixed weight to each term in the guidance "
+      "gradient, gamma(s) J_dec^T sum_k (lam w_k + beta_k) grad E_k: the learned softmax weights give a rarely "
+      "active safety term almost no weight, so a hinge term needs its own. The energy itself (E_coord, "
+      "Algorithms 1/2, landscapes) is unchanged. All zeros (default) is the paper's guidance, bit for bit. "
+      "Immutable (use replace()); calling it, g(s), gives gamma(s).",
+      {
+          real_field<G>("gamma_max", &G::gamma_max, "Peak guidance strength."),
+          real_field<G>("power", &G::power, "Exponent of the ramp (0: constant)."),
+          real_field<G>("s_start", &G::s_start, "Start of the guidance window in s."),
+          real_field<G>("s_end", &G::s_end, "End of the guidance window in s (> s_start)."),
+          real_field<G>("max_norm", &G::max_norm, "Per-row clip of the guidance velocity norm (inf disables).",
+                        /*allow_inf=*/true),
+          fixed_weights_field,
+      },
+      /*frozen=*/true)
+      .def(
+          "__call__",
+          [](const G& g, const py::object& s) { return g(bindings::to_real("s", s)); }, py::arg("s"),
+          "gamma(s).");
 
   py::class_<GuidedField, denoise::Field, std::shared_ptr<GuidedField>>(m, "GuidedField")
       .def(py::init([](const py::object& composed, std::shared_ptr<CoordinationEnergy> energy, const BimanualCodec& codec,

@@ -319,34 +319,76 @@ void bind_sim(py::module_& m) {
           "ik_orientation_tolerance", [](const ExecutorOptions& o) { return o.ik.orientation_tolerance; },
           [](ExecutorOptions& o, double v) { o.ik.orientation_tolerance = v; });
 
-  py::class_<ArmSegmentResult>(m, "ArmSegmentResult")
-      .def_readonly("reached", &ArmSegmentResult::reached)
-      .def_readonly("status", &ArmSegmentResult::status)
-      .def_readonly("position_error", &ArmSegmentResult::position_error)
-      .def_readonly("orientation_error", &ArmSegmentResult::orientation_error)
-      .def_readonly("q_goal", &ArmSegmentResult::q_goal);
-  py::class_<SegmentReport>(m, "SegmentReport")
-      .def_readonly("arms", &SegmentReport::arms)
-      .def_readonly("duration", &SegmentReport::duration)
-      .def_readonly("steps", &SegmentReport::steps)
-      .def_readonly("move_steps", &SegmentReport::move_steps)
-      .def_readonly("settle_steps", &SegmentReport::settle_steps)
-      .def_readonly("gripper_steps", &SegmentReport::gripper_steps)
-      .def_readonly("stalled", &SegmentReport::stalled);
-  py::class_<ExecutionReport>(m, "ExecutionReport")
-      .def_readonly("reached", &ExecutionReport::reached)
-      .def_readonly("status", &ExecutionReport::status)
-      .def_readonly("keyposes_completed", &ExecutionReport::keyposes_completed)
-      .def_readonly("duration", &ExecutionReport::duration)
-      .def_readonly("steps", &ExecutionReport::steps)
-      .def_readonly("arm_arm_contact_steps", &ExecutionReport::arm_arm_contact_steps)
-      .def_readonly("arm_arm_contact_events", &ExecutionReport::arm_arm_contact_events)
-      .def_readonly("first_arm_arm_contact_time", &ExecutionReport::first_arm_arm_contact_time)
-      .def_readonly("peak_arm_arm_force", &ExecutionReport::peak_arm_arm_force)
-      .def_readonly("peak_contact_force", &ExecutionReport::peak_contact_force)
-      .def_readonly("segments", &ExecutionReport::segments)
-      .def_readonly("trajectory", &ExecutionReport::trajectory)
-      .def_property_readonly("success", &ExecutionReport::success);
+  // Executor reports: the one report type from the executor to the task (docstrings here only).
+  py::class_<ArmSegmentResult>(m, "ArmSegmentResult",
+                               "One arm on one keypose. status: 'reached', 'ik_failed' (unreachable), 'timeout' "
+                               "(did not settle within tolerance), 'blocked' (stopped by a contact), 'not_run'.")
+      .def_readonly("reached", &ArmSegmentResult::reached, "The arm reached the keypose within tolerance.")
+      .def_readonly("status", &ArmSegmentResult::status, "See the class docstring.")
+      .def_readonly("position_error", &ArmSegmentResult::position_error, "Final TCP position error (m).")
+      .def_readonly("orientation_error", &ArmSegmentResult::orientation_error, "Final TCP orientation error (rad).")
+      .def_property_readonly(
+          "q_goal", [](const ArmSegmentResult& r) { return Eigen::VectorXd(r.q_goal); },
+          "(7,) the IK goal of the arm's joints (rad).")
+      .def("__repr__", [](const ArmSegmentResult& r) {
+        return "ArmSegmentResult(status='" + r.status + "', position_error=" + std::to_string(r.position_error) + ")";
+      });
+  py::class_<SegmentReport>(m, "SegmentReport",
+                            "One keypose: per-arm results, simulated duration (s), physics steps and their split "
+                            "into the motion, the settle phase and the gripper actions; stalled: the settle phase "
+                            "ended at a standstill short of the goal (ExecutorOptions.stall_time).")
+      .def_property_readonly(
+          "left", [](const SegmentReport& s) { return s.arms[0]; }, "ArmSegmentResult of the left arm.")
+      .def_property_readonly(
+          "right", [](const SegmentReport& s) { return s.arms[1]; }, "ArmSegmentResult of the right arm.")
+      .def_readonly("arms", &SegmentReport::arms, "[left, right] ArmSegmentResult.")
+      .def_readonly("duration", &SegmentReport::duration, "Simulated s.")
+      .def_readonly("steps", &SegmentReport::steps, "Physics steps.")
+      .def_readonly("move_steps", &SegmentReport::move_steps, "Steps of the motion.")
+      .def_readonly("settle_steps", &SegmentReport::settle_steps, "Steps of the settle phase.")
+      .def_readonly("gripper_steps", &SegmentReport::gripper_steps, "Steps of the gripper actions.")
+      .def_readonly("stalled", &SegmentReport::stalled, "The settle phase ended at a standstill short of the goal.")
+      .def("__repr__", [](const SegmentReport& s) {
+        return "SegmentReport(left='" + s.arms[0].status + "', right='" + s.arms[1].status +
+               "', steps=" + std::to_string(s.steps) + ")";
+      });
+  py::class_<ExecutionReport>(
+      m, "ExecutionReport",
+      "Result of DualPandaScene.execute_keyposes. reached / status: per arm (left, right), whether every "
+      "keypose was reached, else the first failure. Arm-arm contacts: number of steps with contact, number of "
+      "separate episodes, time of the first one (s since the start, -1 if none), peak normal force (N).")
+      .def_property_readonly(
+          "reached", [](const ExecutionReport& r) { return py::make_tuple(r.reached[0], r.reached[1]); },
+          "(left, right): every keypose reached.")
+      .def_property_readonly(
+          "status", [](const ExecutionReport& r) { return py::make_tuple(r.status[0], r.status[1]); },
+          "(left, right): 'reached' or the first failure (see ArmSegmentResult).")
+      .def_readonly("keyposes_completed", &ExecutionReport::keyposes_completed, "Keyposes reached by both arms.")
+      .def_readonly("duration", &ExecutionReport::duration, "Simulated s.")
+      .def_readonly("steps", &ExecutionReport::steps, "Physics steps.")
+      .def_readonly("arm_arm_contact_steps", &ExecutionReport::arm_arm_contact_steps, "Steps with any arm-arm contact.")
+      .def_readonly("arm_arm_contact_events", &ExecutionReport::arm_arm_contact_events,
+                    "Separate arm-arm contact episodes.")
+      .def_readonly("first_arm_arm_contact_time", &ExecutionReport::first_arm_arm_contact_time,
+                    "s since the start of the first arm-arm contact, -1 if none.")
+      .def_readonly("peak_arm_arm_force", &ExecutionReport::peak_arm_arm_force, "Largest arm-arm normal force (N).")
+      .def_readonly("peak_contact_force", &ExecutionReport::peak_contact_force,
+                    "Largest normal force (N) on any arm link except from objects it holds.")
+      .def_readonly("segments", &ExecutionReport::segments, "One SegmentReport per executed keypose.")
+      .def_property_readonly(
+          "trajectory",
+          [](const ExecutionReport& r) {
+            return r.trajectory.size() == 0 ? ea::RowMatrixXd(0, 17) : ea::RowMatrixXd(r.trajectory);
+          },
+          "(T, 17) with ExecutorOptions.record_every > 0: rows [t (s), left keypose (8), right keypose (8)]; else (0, 17).")
+      .def_property_readonly("success", &ExecutionReport::success, "Both arms reached every keypose.")
+      .def_property_readonly(
+          "collided", [](const ExecutionReport& r) { return r.arm_arm_contact_steps > 0; }, "The arms touched each other.")
+      .def("__repr__", [](const ExecutionReport& r) {
+        return "ExecutionReport(status=('" + r.status[0] + "', '" + r.status[1] + "'), keyposes_completed=" +
+               std::to_string(r.keyposes_completed) + ", steps=" + std::to_string(r.steps) +
+               ", arm_arm_contact_steps=" + std::to_string(r.arm_arm_contact_steps) + ")";
+      });
 
   py::class_<DualPandaSnapshot>(m, "DualPandaSnapshot").def_property_readonly("time", [](const DualPandaSnapshot& s) {
     return s.scene.time();

@@ -14,7 +14,7 @@ with ``v_i = p_t - p_{t-1}``, ``n_i = sqrt(|v_i|^2 + sync_eps^2)`` (finite gradi
 velocity); ``ee`` ``max(0, d_ee - |p_L - p_R|)^2`` (``ee_mode="tcp_distance"``, the paper's) or
 ``max(0, d_hand - hand clearance)^2`` (``"hand_capsules"``: each Panda hand a capsule rigidly attached
 to its commanded TCP pose, segment along the finger-opening axis; orientation-aware, no IK;
-:attr:`CoordinationResult.hand_clearance`); ``joint``: ``max(0, d_joint - |j_L - j_R|)^2``
+:attr:`CoordinationEval.hand_clearance`); ``joint``: ``max(0, d_joint - |j_L - j_R|)^2``
 (``joint_mode="joint_space"``, the paper's) or ``max(0, d_link - min capsule distance)^2``
 (``"link_distance"``), with ``j_i`` the full-pose IK of the candidate from the current joints and
 the gradient through the IK solution ``dj = J^+ [dp; dw]`` (implicit function theorem).
@@ -60,7 +60,7 @@ _e = _core.energy
 
 __all__ = [
     "TERM_NAMES", "TEMPORAL_TERMS", "SPATIAL_TERMS", "ALL_TERMS", "term_indices", "TRACE_COLUMNS", "HISTORY_DIM", "JOINTS_DIM", "CONTEXT_DIM", "WEIGHT_INPUT_DIM", "ACTION_AXES",
-    "CoordinationParams", "CoordinationEnergy", "CoordinationResult", "CompositionalEnergy", "TotalEnergy",
+    "CoordinationParams", "CoordinationEnergy", "CoordinationEval", "CoordinationResult", "CompositionalEnergy", "TotalEnergy",
     "TotalResult", "hand_clearance", "GammaSchedule", "GuidedField", "guided_condition", "split_condition", "pad_history",
     "Landscape", "landscape", "EnergyAwareResult", "Calibration", "adaptive_step_count", "sample_adaptive",
     "sample_early_stop", "calibrate_thresholds", "quantile",
@@ -81,11 +81,6 @@ HISTORY_DIM = int(_e.history_dim)
 JOINTS_DIM = int(_e.joints_dim)
 CONTEXT_DIM = int(_e.context_dim)
 WEIGHT_INPUT_DIM = int(_e.weight_input_dim)
-#: Default-constructed C++ parameter objects: the one source of the defaults of
-#: :class:`CoordinationParams` and :class:`GammaSchedule` (``cpp/energy/coordination.hpp``,
-#: ``guidance.hpp``); the dataclasses below add Python-side checks and value semantics.
-_COORD_DEFAULTS = _e.CoordinationParams()
-_GAMMA_DEFAULTS = _e.GammaSchedule()
 #: Names of the 16 external action coordinates (for :func:`landscape` axes).
 ACTION_AXES = tuple(f"{arm}.{c}" for arm in ("left", "right") for c in ("x", "y", "z", "qx", "qy", "qz", "qw", "g"))
 
@@ -155,74 +150,11 @@ def split_condition(cond: Any, composed_cond_dim: int) -> Dict[str, np.ndarray]:
 
 
 # ---------------------------------------------------------------------- coordination energy
-@dataclasses.dataclass
-class CoordinationParams:
-    """Parameters of E_coord (units: m, rad). See the module docstring for the terms.
-
-    Attributes:
-        d_ee: end-effector safety distance (m). Default 0.15 (authors' code; paper 0.001).
-        d_joint: joint-space safety distance (rad), ``joint_mode="joint_space"``. Default 0.12
-            (authors' code; paper 0.001).
-        d_link: capsule-surface clearance (m), ``joint_mode="link_distance"``. Default 0.05.
-        joint_mode: "joint_space" (paper, reference) or "link_distance".
-        ee_mode: "tcp_distance" (paper, reference: ``d_ee - |p_L - p_R|``) or "hand_capsules"
-            (``d_hand - clearance`` of the two hands' capsules; parallel hands side by side touch at
-            a TCP distance of 0.2 m, hands facing each other far closer, which no single ``d_ee``
-            separates).
-        d_hand: hand-capsule surface clearance (m) below which E_ee fires, ``ee_mode="hand_capsules"``.
-            Default 0.03 (the experts keep >= 0.040 m at every keypose of the 13 bimanual tasks).
-        hand_half_width, hand_radius, hand_offset: the capsule (m): segment half-length along the
-            hand's y axis, radius, and its centre's distance behind the TCP along the hand's z axis.
-            Defaults 0.07 / 0.03 / 0.076 enclose the Panda hand's collision box.
-        sync_eps: smooth-norm epsilon of the sync term (m); direction differences of motions
-            much smaller than this fade out. Default 0.01.
-        distance_eps: smooth-norm epsilon of the distance terms.
-        lam: global scale of E_coord. temperature: softmax temperature of the weights.
-        ik_*: IK of the joint term (tolerances m / rad; LM damping); pinv_damping: damping of
-            J^+ in its gradient (sigma / (sigma^2 + pinv_damping^2)).
-    """
-
-    d_ee: float = _COORD_DEFAULTS.d_ee
-    d_joint: float = _COORD_DEFAULTS.d_joint
-    d_link: float = _COORD_DEFAULTS.d_link
-    joint_mode: str = _COORD_DEFAULTS.joint_mode
-    ee_mode: str = _COORD_DEFAULTS.ee_mode
-    d_hand: float = _COORD_DEFAULTS.d_hand
-    hand_half_width: float = _COORD_DEFAULTS.hand_half_width
-    hand_radius: float = _COORD_DEFAULTS.hand_radius
-    hand_offset: float = _COORD_DEFAULTS.hand_offset
-    sync_eps: float = _COORD_DEFAULTS.sync_eps
-    distance_eps: float = _COORD_DEFAULTS.distance_eps
-    lam: float = _COORD_DEFAULTS.lam
-    temperature: float = _COORD_DEFAULTS.temperature
-    ik_max_iterations: int = _COORD_DEFAULTS.ik_max_iterations
-    ik_position_tolerance: float = _COORD_DEFAULTS.ik_position_tolerance
-    ik_orientation_tolerance: float = _COORD_DEFAULTS.ik_orientation_tolerance
-    ik_damping: float = _COORD_DEFAULTS.ik_damping
-    pinv_damping: float = _COORD_DEFAULTS.pinv_damping
-
-    def __post_init__(self):
-        self._to_core()
-
-    def _to_core(self):
-        p = _e.CoordinationParams()
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if f.name == "joint_mode":
-                if not isinstance(value, str):
-                    raise ValueError(f"joint_mode: expected 'joint_space' or 'link_distance', got {value!r}")
-                p.joint_mode = value
-            elif f.name == "ee_mode":
-                if not isinstance(value, str):
-                    raise ValueError(f"ee_mode: expected 'tcp_distance' or 'hand_capsules', got {value!r}")
-                p.ee_mode = value
-            elif f.name == "ik_max_iterations":
-                setattr(p, f.name, integer(f.name, value, 1))
-            else:
-                setattr(p, f.name, real(f.name, value))
-        p.validate()
-        return p
-
+#: Parameters of E_coord: the C++ struct ``ea::energy::CoordinationParams`` bound as a value type
+#: (keyword construction over the C++ defaults, validated on construction and assignment,
+#: ``replace``, ``to_dict``, ``fields``, equality, pickling); ``help(CoordinationParams)`` lists
+#: the fields, units and defaults.
+CoordinationParams = _e.CoordinationParams
 
 def hand_clearance(action, params: Optional[CoordinationParams] = None) -> np.ndarray:
     """(B,) hand-capsule clearance (m) of bimanual actions ``action`` (B, 16) or (16,): the surface
@@ -231,37 +163,16 @@ def hand_clearance(action, params: Optional[CoordinationParams] = None) -> np.nd
     p = CoordinationParams() if params is None else params
     if not isinstance(p, CoordinationParams):
         raise ValueError(f"params: expected CoordinationParams, got {type(p).__name__}")
-    return np.asarray(_e.hand_clearance(_matrix("action", action, 16), p._to_core()))
+    return np.asarray(_e.hand_clearance(_matrix("action", action, 16), p))
 
 
-@dataclasses.dataclass
-class CoordinationResult:
-    """Output of :meth:`CoordinationEnergy.evaluate` (B rows).
-
-    Attributes:
-        energy: (B,) E_coord. terms: (B, 6) raw terms (:data:`TERM_NAMES`). weights: (B, 6).
-        grad: (B, 16) dE_coord/da, or None (``gradient="none"``).
-        term_grads: (B, 6, 16) dE_k/da (``gradient="per_term"``), else None.
-        joints: (B, 14) IK solutions [j_L; j_R] (rad). ik_converged: (B, 2) bool.
-        ik_error: (B, 2) final IK position errors (m).
-        link_distance: (B,) min capsule distance (m) in link_distance mode, else None.
-        hand_clearance: (B,) hand-capsule clearance (m) in ``ee_mode="hand_capsules"``, else None.
-    """
-
-    energy: np.ndarray
-    terms: np.ndarray
-    weights: np.ndarray
-    grad: Optional[np.ndarray]
-    term_grads: Optional[np.ndarray]
-    joints: np.ndarray
-    ik_converged: np.ndarray
-    ik_error: np.ndarray
-    link_distance: Optional[np.ndarray]
-    hand_clearance: Optional[np.ndarray] = None
-
-    def term(self, name: str) -> np.ndarray:
-        """(B,) values of the term ``name`` (one of :data:`TERM_NAMES`)."""
-        return self.terms[:, _term_index(name)]
+#: Output of :meth:`CoordinationEnergy.evaluate` (the C++ ``CoordinationEval``): ``energy`` (B,),
+#: ``terms`` / ``weights`` (B, 6), ``grad`` (B, 16) or None, ``term_grads`` (B, 6, 16) or None,
+#: ``joints`` (B, 14), ``ik_converged`` (B, 2) bool, ``ik_error`` (B, 2) m, ``link_distance`` /
+#: ``hand_clearance`` (B,) or None, ``term(name)``.
+CoordinationEval = _e.CoordinationEval
+#: Former name of :data:`CoordinationEval`.
+CoordinationResult = CoordinationEval
 
 
 def _term_index(name: str) -> int:
@@ -333,11 +244,11 @@ class CoordinationEnergy:
         left = kinematics.panda("left") if left_chain is None else left_chain
         right = kinematics.panda("right") if right_chain is None else right_chain
         self.weight_network = weight_network
-        self._c = _e.CoordinationEnergy(self.params._to_core(), _core_chain(left, "left_chain"),
+        self._c = _e.CoordinationEnergy(self.params, _core_chain(left, "left_chain"),
                                         _core_chain(right, "right_chain"),
                                         _core_network(weight_network, "weight_network"))
 
-    def evaluate(self, action, history, joints, gradient: str = "total") -> CoordinationResult:
+    def evaluate(self, action, history, joints, gradient: str = "total") -> CoordinationEval:
         """E_coord of candidates ``action`` (B, 16); ``history`` (B, 48) and ``joints`` (B, 14), or one
         row / 1-D vector broadcast to all candidates. ``gradient``: "none", "total" or "per_term"."""
         a = _matrix("action", action, 16)
@@ -345,15 +256,7 @@ class CoordinationEnergy:
         j = _matrix("joints", joints, JOINTS_DIM, a.shape[0], broadcast=True)
         if gradient not in ("none", "total", "per_term"):
             raise ValueError(f"gradient: expected 'none', 'total' or 'per_term', got {gradient!r}")
-        r = self._c.evaluate(a, h, j, gradient)
-        B = a.shape[0]
-        return CoordinationResult(
-            energy=r["energy"], terms=r["terms"], weights=r["weights"],
-            grad=r["grad"] if gradient != "none" else None,
-            term_grads=r["term_grads"].reshape(B, 6, 16) if gradient == "per_term" else None,
-            joints=r["joints"], ik_converged=r["ik_converged"] > 0.5, ik_error=r["ik_error"],
-            link_distance=r["link_distance"] if self.params.joint_mode == "link_distance" else None,
-            hand_clearance=r["hand_clearance"] if self.params.ee_mode == "hand_capsules" else None)
+        return self._c.evaluate(a, h, j, gradient)
 
     def weights(self, action, history) -> np.ndarray:
         """(B, 6) adaptive weights of the candidates (uniform without a weight network)."""
@@ -479,51 +382,10 @@ class TotalEnergy:
 
 
 # ---------------------------------------------------------------------- guidance
-@dataclasses.dataclass(frozen=True)
-class GammaSchedule:
-    """Guidance strength ``gamma(s) = gamma_max * ((s - s_start) / (s_end - s_start))**power`` on
-    ``[s_start, s_end]``, 0 outside (``power = 0``: constant). The guidance velocity
-    ``gamma(s) J_dec^T grad E_coord`` is clipped per row to norm ``max_norm`` (internal units per
-    unit s; ``inf`` disables).
-
-    Default ``gamma_max = 1, power = 2`` on [0, 1], ``max_norm = 1``: off at s = 0 (x1_hat is pure
-    noise there), growing quadratically; the clip bounds a 5-step sampler's correction to about
-    0.1 m per step where E_coord is stiff (the sync term at small velocities). ``gamma_max = 0`` is
-    exact composition. These are the library's neutral defaults; the evaluated methods use
-    ``energyaction.eval.methods.MethodOptions`` (``gamma_max``, ``ee_weight``; measured ablation in
-    docs/results/README.md).
-
-    ``fixed_weights`` (6 values >= 0, :data:`TERM_NAMES` order) add a fixed, non-learned weight to
-    each term in the guidance gradient, ``gamma(s) J_dec^T sum_k (lam w_k + beta_k) grad E_k``: the
-    learned softmax weights give a rarely active safety term almost no weight (it is zero on nearly
-    every training candidate), so a hinge term needs its own. The energy itself (E_coord,
-    Algorithms 1/2, landscapes) is unchanged. All zeros (default) is the paper's guidance, bit for bit.
-    """
-
-    gamma_max: float = _GAMMA_DEFAULTS.gamma_max
-    power: float = _GAMMA_DEFAULTS.power
-    s_start: float = _GAMMA_DEFAULTS.s_start
-    s_end: float = _GAMMA_DEFAULTS.s_end
-    max_norm: float = _GAMMA_DEFAULTS.max_norm
-    fixed_weights: Tuple[float, ...] = tuple(_GAMMA_DEFAULTS.fixed_weights)
-
-    def __post_init__(self):
-        self._to_core()
-
-    def _to_core(self):
-        try:
-            gains = np.asarray(self.fixed_weights, dtype=np.float64)
-        except (TypeError, ValueError):
-            gains = None
-        if gains is None or gains.shape != (len(TERM_NAMES),) or not np.all(np.isfinite(gains)) or np.any(gains < 0):
-            raise ValueError(f"fixed_weights: expected {len(TERM_NAMES)} finite values >= 0 in the order "
-                             f"{TERM_NAMES}, got {self.fixed_weights!r}")
-        return _e.GammaSchedule(real("gamma_max", self.gamma_max), real("power", self.power),
-                                real("s_start", self.s_start), real("s_end", self.s_end),
-                                float(self.max_norm), [float(g) for g in gains])
-
-    def __call__(self, s: float) -> float:
-        return float(self._to_core()(real("s", s)))
+#: Guidance strength gamma(s) and the guidance clip: the C++ struct ``ea::energy::GammaSchedule``
+#: bound as an immutable value type (``replace`` for a changed copy; ``g(s)`` evaluates it);
+#: ``help(GammaSchedule)`` has the formula, the fields and the defaults.
+GammaSchedule = _e.GammaSchedule
 
 
 class GuidedField(FieldMixin, _e.GuidedField):
@@ -555,7 +417,7 @@ class GuidedField(FieldMixin, _e.GuidedField):
         gamma = GammaSchedule() if gamma is None else gamma
         if not isinstance(gamma, GammaSchedule):
             raise ValueError(f"gamma: expected a GammaSchedule, got {type(gamma).__name__}")
-        super().__init__(as_field(composed), energy._c, codec._c, gamma._to_core())
+        super().__init__(as_field(composed), energy._c, codec._c, gamma)
         self._energy = energy
         self._codec = codec
         self._gamma = gamma

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import os
 import weakref
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -629,78 +629,13 @@ class Scene:
 
 
 # ------------------------------------------------------------------ executor reports
-@dataclass(frozen=True)
-class ArmSegmentResult:
-    """One arm on one keypose. status: "reached", "ik_failed" (unreachable), "timeout" (did not
-    settle within tolerance), "blocked" (stopped by a contact), "not_run"."""
-
-    reached: bool
-    status: str
-    position_error: float
-    orientation_error: float
-    q_goal: np.ndarray
-
-
-@dataclass(frozen=True)
-class SegmentReport:
-    """One keypose: per-arm results, simulated ``duration`` (s), physics ``steps`` and their split
-    into the motion, the settle phase and the gripper actions; ``stalled``: the settle phase ended
-    at a standstill short of the goal (``stall_time``)."""
-
-    left: ArmSegmentResult
-    right: ArmSegmentResult
-    duration: float
-    steps: int
-    move_steps: int = 0
-    settle_steps: int = 0
-    gripper_steps: int = 0
-    stalled: bool = False
-
-
-@dataclass(frozen=True)
-class ExecutionReport:
-    """Result of :meth:`DualPandaScene.execute_keyposes`.
-
-    ``reached``/``status``: per arm (left, right), whether every keypose was reached, else the first
-    failure. ``duration`` in simulated s. Arm-arm contacts: number of steps with contact, number of
-    separate episodes, time of the first one (s since the start, -1 if none), peak normal force (N).
-    ``peak_contact_force``: largest normal force (N) on any arm link except from objects it holds.
-    ``trajectory``: with ``record_every > 0``, rows [t, left keypose (8), right keypose (8)].
-    """
-
-    reached: Tuple[bool, bool]
-    status: Tuple[str, str]
-    keyposes_completed: int
-    duration: float
-    steps: int
-    arm_arm_contact_steps: int
-    arm_arm_contact_events: int
-    first_arm_arm_contact_time: float
-    peak_arm_arm_force: float
-    peak_contact_force: float
-    segments: List[SegmentReport] = field(default_factory=list)
-    trajectory: np.ndarray = field(default_factory=lambda: np.zeros((0, 17)))
-
-    @property
-    def success(self) -> bool:
-        return bool(self.reached[0] and self.reached[1])
-
-    @property
-    def collided(self) -> bool:
-        """True when the arms touched each other."""
-        return self.arm_arm_contact_steps > 0
-
-
-def _arm_result(r) -> ArmSegmentResult:
-    return ArmSegmentResult(r.reached, r.status, r.position_error, r.orientation_error, np.asarray(r.q_goal))
-
-
-def _report(r) -> ExecutionReport:
-    segs = [SegmentReport(_arm_result(s.arms[0]), _arm_result(s.arms[1]), s.duration, s.steps, s.move_steps,
-                          s.settle_steps, s.gripper_steps, s.stalled) for s in r.segments]
-    return ExecutionReport(tuple(r.reached), tuple(r.status), r.keyposes_completed, r.duration, r.steps,
-                           r.arm_arm_contact_steps, r.arm_arm_contact_events, r.first_arm_arm_contact_time,
-                           r.peak_arm_arm_force, r.peak_contact_force, segs, np.asarray(r.trajectory))
+#: Reports of :meth:`DualPandaScene.execute_keyposes`: the C++ structs themselves (``help()`` has their
+#: fields): ``ExecutionReport`` (per arm ``reached`` / ``status`` tuples, contacts, ``segments``,
+#: ``trajectory``, ``success``, ``collided``) of ``SegmentReport`` (``left`` / ``right``) of
+#: ``ArmSegmentResult``.
+ExecutionReport = _s.ExecutionReport
+SegmentReport = _s.SegmentReport
+ArmSegmentResult = _s.ArmSegmentResult
 
 
 _EXECUTOR_OPTIONS = (
@@ -1017,7 +952,7 @@ class DualPandaScene:
             o.on_record = hook[0]
             if "record_every" not in options:
                 o.record_every = hook[1]
-        return _report(self._c.execute_keyposes(keyposes=np.ascontiguousarray(k), options=o))
+        return self._c.execute_keyposes(keyposes=np.ascontiguousarray(k), options=o)
 
     def set_frame_callback(self, callback, every: int = 1) -> None:
         """Intermediate physics frames of :meth:`execute_keyposes` (viewers, episode videos):

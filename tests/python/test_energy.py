@@ -243,22 +243,52 @@ def test_hand_capsule_mode_sees_hand_clearance_not_tcp_distance(chains):
 
 def test_gamma_schedule_fixed_weights_are_validated_and_kept():
     g = energy.GammaSchedule(gamma_max=0.03, fixed_weights=(0, 0, 0, 0, 1000.0, 0))
-    assert tuple(g._to_core().fixed_weights) == (0, 0, 0, 0, 1000.0, 0)
-    assert tuple(energy.GammaSchedule()._to_core().fixed_weights) == (0.0,) * 6
-    for bad in ((1, 2), (0, 0, 0, 0, -1.0, 0), (0, 0, 0, 0, np.nan, 0), "abcdef"):
+    assert g.fixed_weights == (0, 0, 0, 0, 1000.0, 0)
+    assert energy.GammaSchedule().fixed_weights == (0.0,) * 6
+    for bad in ((1, 2), (0, 0, 0, 0, -1.0, 0), (0, 0, 0, 0, np.nan, 0), "abcdef", 3.0):
         with pytest.raises(ValueError, match=r"^fixed_weights: expected 6 finite values >= 0"):
             energy.GammaSchedule(fixed_weights=bad)
 
 
-def test_parameter_defaults_have_one_source():
-    """CoordinationParams / GammaSchedule: the same fields as the C++ structs, defaults read from them."""
-    import dataclasses
+def test_parameter_structs_are_the_bound_cpp_structs_with_value_semantics():
+    """CoordinationParams / GammaSchedule are the C++ structs themselves (one source of fields, defaults
+    and docs), with the value semantics of a dataclass: keyword or positional construction, a repr that
+    round-trips, equality, pickling, replace, and errors naming the field."""
+    import copy
+    import pickle
     from energyaction import _core
-    for py_cls, core_cls in ((energy.CoordinationParams, _core.energy.CoordinationParams),
-                             (energy.GammaSchedule, _core.energy.GammaSchedule)):
-        core = core_cls()
-        core_fields = {a for a in dir(core) if not a.startswith("_") and not callable(getattr(core, a))}
-        assert {f.name for f in dataclasses.fields(py_cls)} == core_fields, py_cls
-        for f in dataclasses.fields(py_cls):
-            want = getattr(core, f.name)
-            assert getattr(py_cls(), f.name) == (tuple(want) if isinstance(want, list) else want), f.name
+    assert energy.CoordinationParams is _core.energy.CoordinationParams
+    assert energy.GammaSchedule is _core.energy.GammaSchedule
+    for cls, changes in ((energy.CoordinationParams, {"d_ee": 0.2, "joint_mode": "link_distance",
+                                                      "ik_max_iterations": 7}),
+                         (energy.GammaSchedule, {"gamma_max": 0.03, "max_norm": np.inf,
+                                                 "fixed_weights": (0, 0, 0, 0, 2.0, 0)})):
+        default, changed = cls(), cls(**changes)
+        assert changed != default and changed == cls(**changes)
+        assert set(cls.fields()) == set(default.to_dict()) and set(changes) <= set(cls.fields())
+        for name, value in changes.items():
+            assert getattr(changed, name) == (tuple(value) if isinstance(value, tuple) else value), name
+            assert name in cls.__doc__ and getattr(cls, name).__doc__, name   # docs written once, in C++
+        assert eval(repr(changed), {cls.__name__: cls, "inf": np.inf}) == changed
+        assert pickle.loads(pickle.dumps(changed)) == changed and copy.deepcopy(changed) == changed
+        assert default.replace(**changes) == changed and default == cls()     # replace copies
+        first = cls.fields()[0]
+        assert cls(getattr(changed, first)) == cls(**{first: getattr(changed, first)})
+        with pytest.raises(TypeError, match="unexpected keyword argument 'nope'"):
+            cls(nope=1)
+        with pytest.raises(ValueError, match=rf"^{first}: expected a real number, got 'x'"):
+            cls(**{first: "x"})
+        with pytest.raises(ValueError, match=rf"^{first}: expected a finite number"):
+            cls(**{first: np.nan})
+    p = energy.CoordinationParams()
+    with pytest.raises(ValueError, match=r"^d_ee: expected a finite value >= 0"):
+        p.d_ee = -1.0
+    assert p.d_ee == energy.CoordinationParams().d_ee                          # a failed assignment changes nothing
+    p.d_ee = 0.4
+    assert p.d_ee == 0.4 and p != energy.CoordinationParams()
+    with pytest.raises(ValueError, match=r"^ik_max_iterations: expected an integer, got True"):
+        energy.CoordinationParams(ik_max_iterations=True)
+    with pytest.raises(AttributeError):
+        energy.GammaSchedule().gamma_max = 2.0                                   # immutable, hashable
+    assert hash(energy.GammaSchedule()) == hash(energy.GammaSchedule())
+    assert energy.GammaSchedule(power=1.0)(0.5) == 0.5

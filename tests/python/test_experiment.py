@@ -219,9 +219,9 @@ def test_sandbox_coordination_and_hand_clearance_guidance_defaults(tmp_path):
     assert ms.coordination().params.ee_mode == "hand_capsules"
     assert models_module.coordination_params(ee_mode="tcp_distance").ee_mode == "tcp_distance"
     assert EE_WEIGHT > 0 and MethodOptions().ee_weight == EE_WEIGHT
-    fixed = models_module.gamma_schedule(0.03, EE_WEIGHT)._to_core().fixed_weights
+    fixed = models_module.gamma_schedule(0.03, EE_WEIGHT).fixed_weights
     assert list(fixed) == [0, 0, 0, 0, EE_WEIGHT, 0]
-    assert list(models_module.gamma_schedule(0.03, 0.0)._to_core().fixed_weights) == [0.0] * 6
+    assert list(models_module.gamma_schedule(0.03, 0.0).fixed_weights) == [0.0] * 6
     from energyaction.energy import TEMPORAL_TERMS
     calls = []
     ms._get = lambda key, build: calls.append(key)          # record the cache keys, build nothing
