@@ -98,6 +98,11 @@ def test_unreachable_keypose_is_reported(scene):
     assert seg.left.status == "ik_failed" and not seg.left.reached
     assert seg.left.position_error > 1.0
     assert seg.right.reached
+    assert seg.arms[0].status == "ik_failed" and seg.left.q_goal.shape == (7,)
+    # the bound C++ report is the API: tuples per arm, no trajectory unless recorded, no contact here
+    assert isinstance(report, sim.ExecutionReport) and isinstance(seg, sim.SegmentReport)
+    assert report.trajectory.shape == (0, 17) and not report.collided and report.arm_arm_contact_steps == 0
+    assert "ik_failed" in repr(report) and "ik_failed" in repr(seg)
     np.testing.assert_allclose(d.left.joint_positions(), kinematics.HOME_Q, atol=5e-3)  # held still
     with pytest.raises(ValueError, match="^keyposes"):
         d.execute_keyposes(np.zeros((2, 15)))
