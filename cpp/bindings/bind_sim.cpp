@@ -14,58 +14,11 @@
 namespace py = pybind11;
 using namespace ea::sim;
 
+void bind_sim_scene(py::module_& m);
+
 namespace {
 
 Eigen::Matrix4d mat(const Eigen::Isometry3d& t) { return t.matrix(); }
-
-ObjectOptions object_options(double mass, const Eigen::Vector4d& rgba, double lateral_friction, double spinning_friction,
-                             double rolling_friction, double restitution, double contact_stiffness,
-                             double contact_damping, bool friction_anchor, const std::string& name) {
-  ObjectOptions o;
-  o.mass = mass;
-  o.rgba = rgba.cast<float>();
-  o.contact.lateral_friction = lateral_friction;
-  o.contact.spinning_friction = spinning_friction;
-  o.contact.rolling_friction = rolling_friction;
-  o.contact.restitution = restitution;
-  o.contact.contact_stiffness = contact_stiffness;
-  o.contact.contact_damping = contact_damping;
-  o.contact.friction_anchor = friction_anchor;
-  o.name = name;
-  return o;
-}
-
-#define EA_OBJECT_ARGS                                                                                        \
-  py::arg("mass") = 0.1, py::arg("rgba") = Eigen::Vector4d(0.8, 0.3, 0.2, 1.0), py::arg("lateral_friction") = 0.5, \
-      py::arg("spinning_friction") = 0.0, py::arg("rolling_friction") = 1e-3, py::arg("restitution") = 0.0,       \
-      py::arg("contact_stiffness") = 0.0, py::arg("contact_damping") = 0.0, py::arg("friction_anchor") = false,  \
-      py::arg("name") = ""
-
-py::dict contact_dict(const ContactPoint& c) {
-  py::dict d;
-  d["body_a"] = c.body_a;
-  d["link_a"] = c.link_a;
-  d["body_b"] = c.body_b;
-  d["link_b"] = c.link_b;
-  d["position_on_a"] = c.position_on_a;
-  d["position_on_b"] = c.position_on_b;
-  d["normal_on_b"] = c.normal_on_b;
-  d["distance"] = c.distance;
-  d["normal_force"] = c.normal_force;
-  d["friction_force"] = c.friction_force;
-  return d;
-}
-
-const char* shape_name(ShapeType t) {
-  switch (t) {
-    case ShapeType::Box: return "box";
-    case ShapeType::Sphere: return "sphere";
-    case ShapeType::Cylinder: return "cylinder";
-    case ShapeType::Capsule: return "capsule";
-    case ShapeType::Mesh: return "mesh";
-  }
-  return "?";
-}
 
 }  // namespace
 
@@ -107,17 +60,6 @@ void bind_sim(py::module_& m) {
       .def_readwrite("contact_damping", &ContactParams::contact_damping)
       .def_readwrite("friction_anchor", &ContactParams::friction_anchor);
 
-  py::class_<JointInfo>(m, "JointInfo")
-      .def_readonly("name", &JointInfo::name)
-      .def_readonly("type", &JointInfo::type)
-      .def_readonly("link", &JointInfo::link)
-      .def_readonly("lower_limit", &JointInfo::lower_limit)
-      .def_readonly("upper_limit", &JointInfo::upper_limit)
-      .def_readonly("max_force", &JointInfo::max_force)
-      .def_readonly("max_velocity", &JointInfo::max_velocity)
-      .def_readonly("damping", &JointInfo::damping)
-      .def_readonly("friction", &JointInfo::friction);
-
   py::class_<JointControl>(m, "JointControl")
       .def_readonly("mode", &JointControl::mode)
       .def_readonly("target_position", &JointControl::target_position)
@@ -134,138 +76,7 @@ void bind_sim(py::module_& m) {
   m.def("segmentation_id", &segmentation_id, py::arg("body_id"), py::arg("link"));
   m.def("decode_segmentation_id", &decode_segmentation_id, py::arg("segmentation_id"));
 
-  py::class_<Scene>(m, "Scene")
-      .def(py::init<const SceneOptions&>(), py::arg("options") = SceneOptions())
-      .def_property_readonly("options", &Scene::options)
-      .def_property_readonly("time_step", &Scene::time_step)
-      .def_property_readonly("time", &Scene::time)
-      .def_property_readonly("step_count", &Scene::step_count)
-      .def("load_urdf", &Scene::load_urdf, py::arg("urdf_path"), py::arg("position"), py::arg("orientation"),
-           py::arg("fixed_base"), py::arg("self_collision"), py::arg("name"), py::arg("merge_fixed_links") = true)
-      .def("add_box",
-           [](Scene& s, const Eigen::Vector3d& size, const Eigen::Vector3d& position, const Eigen::Vector4d& orientation,
-              double mass, const Eigen::Vector4d& rgba, double lf, double sf, double rf, double rest, double k, double c,
-              bool anchor, const std::string& name) {
-             return s.add_box(size, position, orientation, object_options(mass, rgba, lf, sf, rf, rest, k, c, anchor, name));
-           },
-           py::arg("size"), py::arg("position"), py::arg("orientation"), EA_OBJECT_ARGS)
-      .def("add_sphere",
-           [](Scene& s, double radius, const Eigen::Vector3d& position, const Eigen::Vector4d& orientation, double mass,
-              const Eigen::Vector4d& rgba, double lf, double sf, double rf, double rest, double k, double c, bool anchor,
-              const std::string& name) {
-             return s.add_sphere(radius, position, orientation, object_options(mass, rgba, lf, sf, rf, rest, k, c, anchor, name));
-           },
-           py::arg("radius"), py::arg("position"), py::arg("orientation"), EA_OBJECT_ARGS)
-      .def("add_cylinder",
-           [](Scene& s, double radius, double length, const Eigen::Vector3d& position, const Eigen::Vector4d& orientation,
-              double mass, const Eigen::Vector4d& rgba, double lf, double sf, double rf, double rest, double k, double c,
-              bool anchor, const std::string& name) {
-             return s.add_cylinder(radius, length, position, orientation,
-                                   object_options(mass, rgba, lf, sf, rf, rest, k, c, anchor, name));
-           },
-           py::arg("radius"), py::arg("length"), py::arg("position"), py::arg("orientation"), EA_OBJECT_ARGS)
-      .def("add_capsule",
-           [](Scene& s, double radius, double length, const Eigen::Vector3d& position, const Eigen::Vector4d& orientation,
-              double mass, const Eigen::Vector4d& rgba, double lf, double sf, double rf, double rest, double k, double c,
-              bool anchor, const std::string& name) {
-             return s.add_capsule(radius, length, position, orientation,
-                                  object_options(mass, rgba, lf, sf, rf, rest, k, c, anchor, name));
-           },
-           py::arg("radius"), py::arg("length"), py::arg("position"), py::arg("orientation"), EA_OBJECT_ARGS)
-      .def("add_mesh",
-           [](Scene& s, const std::string& mesh_path, const Eigen::Vector3d& scale, const Eigen::Vector3d& position,
-              const Eigen::Vector4d& orientation, double mass, const Eigen::Vector4d& rgba, double lf, double sf,
-              double rf, double rest, double k, double c, bool anchor, const std::string& name) {
-             return s.add_mesh(mesh_path, scale, position, orientation,
-                               object_options(mass, rgba, lf, sf, rf, rest, k, c, anchor, name));
-           },
-           py::arg("mesh_path"), py::arg("scale"), py::arg("position"), py::arg("orientation"), EA_OBJECT_ARGS)
-      .def("remove_body", &Scene::remove_body, py::arg("body_id"))
-      .def_property_readonly("num_bodies", &Scene::num_bodies)
-      .def("body_ids", &Scene::body_ids)
-      .def("has_body", &Scene::has_body, py::arg("body_id"))
-      .def("body_name", &Scene::body_name, py::arg("body_id"))
-      .def("find_body", &Scene::find_body, py::arg("name"))
-      .def("is_fixed_base", &Scene::is_fixed_base, py::arg("body_id"))
-      .def("mass", &Scene::mass, py::arg("body_id"))
-      .def("num_links", &Scene::num_links, py::arg("body_id"))
-      .def("link_name", &Scene::link_name, py::arg("body_id"), py::arg("link"))
-      .def("link_index", &Scene::link_index, py::arg("body_id"), py::arg("link_name"))
-      .def("num_joints", &Scene::num_joints, py::arg("body_id"))
-      .def("joint_info", &Scene::joint_info, py::arg("body_id"), py::arg("joint"), py::return_value_policy::copy)
-      .def("joint_index", &Scene::joint_index, py::arg("body_id"), py::arg("joint_name"))
-      .def("joint_positions", &Scene::joint_positions, py::arg("body_id"))
-      .def("joint_velocities", &Scene::joint_velocities, py::arg("body_id"))
-      .def("set_joint_positions", &Scene::set_joint_positions, py::arg("body_id"), py::arg("positions"),
-           py::arg("velocities") = Eigen::VectorXd())
-      .def("base_pose", [](const Scene& s, int body_id) { return mat(s.base_pose(body_id)); }, py::arg("body_id"))
-      .def("set_base_pose", &Scene::set_base_pose, py::arg("body_id"), py::arg("position"), py::arg("orientation"))
-      .def("base_velocity", &Scene::base_velocity, py::arg("body_id"))
-      .def("set_base_velocity", &Scene::set_base_velocity, py::arg("body_id"), py::arg("linear"), py::arg("angular"))
-      .def("link_pose", [](const Scene& s, int body_id, int link) { return mat(s.link_pose(body_id, link)); },
-           py::arg("body_id"), py::arg("link"))
-      .def("link_poses", [](const Scene& s, int body_id) { return ea::bindings::stack_poses(s.link_poses(body_id)); }, py::arg("body_id"))
-      .def("link_com", &Scene::link_com, py::arg("body_id"), py::arg("link"))
-      .def("set_joint_position_targets", &Scene::set_joint_position_targets, py::arg("body_id"), py::arg("targets"),
-           py::arg("joints") = std::vector<int>(), py::arg("max_forces") = Eigen::VectorXd(),
-           py::arg("position_gains") = Eigen::VectorXd(), py::arg("velocity_gains") = Eigen::VectorXd(),
-           py::arg("target_velocities") = Eigen::VectorXd())
-      .def("set_joint_velocity_targets", &Scene::set_joint_velocity_targets, py::arg("body_id"), py::arg("targets"),
-           py::arg("joints") = std::vector<int>(), py::arg("max_forces") = Eigen::VectorXd(),
-           py::arg("velocity_gains") = Eigen::VectorXd())
-      .def("set_joint_torques", &Scene::set_joint_torques, py::arg("body_id"), py::arg("torques"),
-           py::arg("joints") = std::vector<int>())
-      .def("disable_joint_control", &Scene::disable_joint_control, py::arg("body_id"), py::arg("joints") = std::vector<int>())
-      .def("joint_control", &Scene::joint_control, py::arg("body_id"), py::arg("joint"), py::return_value_policy::copy)
-      .def("joint_motor_forces", &Scene::joint_motor_forces, py::arg("body_id"))
-      .def("apply_external_force", &Scene::apply_external_force, py::arg("body_id"), py::arg("link"), py::arg("force"),
-           py::arg("position"))
-      .def("contact_params", &Scene::contact_params, py::arg("body_id"), py::arg("link"), py::return_value_policy::copy)
-      .def("set_contact_params", &Scene::set_contact_params, py::arg("body_id"), py::arg("link"), py::arg("params"))
-      .def("step", &Scene::step, py::arg("num_steps") = 1, py::call_guard<py::gil_scoped_release>())
-      .def("contacts",
-           [](const Scene& s, int body_a, int body_b, int link_a, int link_b, double max_distance) {
-             py::list out;
-             for (const ContactPoint& c : s.contacts(body_a, body_b, link_a, link_b, max_distance)) out.append(contact_dict(c));
-             return out;
-           },
-           py::arg("body_a") = kAnyBody, py::arg("body_b") = kAnyBody, py::arg("link_a") = kAnyLink,
-           py::arg("link_b") = kAnyLink, py::arg("max_distance") = 0.001)
-      .def("in_contact", &Scene::in_contact, py::arg("body_a"), py::arg("body_b"), py::arg("max_distance") = 0.001)
-      .def("add_fixed_constraint", &Scene::add_fixed_constraint, py::arg("parent_body"), py::arg("parent_link"),
-           py::arg("child_body"), py::arg("child_link"), py::arg("max_force") = 1000.0)
-      .def("add_gear_constraint", &Scene::add_gear_constraint, py::arg("body_id"), py::arg("joint_a"), py::arg("joint_b"),
-           py::arg("ratio") = -1.0, py::arg("offset") = 0.0, py::arg("max_force") = 1000.0)
-      .def("remove_constraint", &Scene::remove_constraint, py::arg("constraint_id"))
-      .def("has_constraint", &Scene::has_constraint, py::arg("constraint_id"))
-      .def("constraint_ids", &Scene::constraint_ids)
-      .def("snapshot", &Scene::snapshot)
-      .def("restore", &Scene::restore, py::arg("snapshot"))
-      .def("state_vector", &Scene::state_vector)
-      .def("visual_instances",
-           [](const Scene& s) {
-             py::list out;
-             for (const auto& v : s.visual_instances()) {
-               py::dict d;
-               d["type"] = shape_name(v.type);
-               d["size"] = v.size;
-               d["world_from_shape"] = mat(v.world_from_shape);
-               d["rgba"] = Eigen::Vector4d(v.rgba.cast<double>());
-               d["segmentation_id"] = v.segmentation_id;
-               if (v.mesh) {
-                 Eigen::MatrixXd verts(v.mesh->vertices.size(), 3);
-                 for (size_t i = 0; i < v.mesh->vertices.size(); ++i) verts.row(i) = v.mesh->vertices[i].cast<double>().transpose();
-                 Eigen::MatrixXi tris(v.mesh->triangles.size(), 3);
-                 for (size_t i = 0; i < v.mesh->triangles.size(); ++i) tris.row(i) = v.mesh->triangles[i].transpose();
-                 d["vertices"] = verts;
-                 d["triangles"] = tris;
-               }
-               out.append(d);
-             }
-             return out;
-           })
-      .def("set_rgba", [](Scene& s, int body_id, int link, const Eigen::Vector4d& rgba) { s.set_rgba(body_id, link, rgba.cast<float>()); },
-           py::arg("body_id"), py::arg("link"), py::arg("rgba"));
+  bind_sim_scene(m);  // bind_sim_scene.cpp
 
   // ------------------------------------------------------------------ dual Panda
   py::class_<DualPandaOptions>(m, "DualPandaOptions")
@@ -432,13 +243,8 @@ void bind_sim(py::module_& m) {
       .def("is_arm_body", &DualPandaScene::is_arm_body, py::arg("body_id"))
       .def("reset_home", &DualPandaScene::reset_home)
       .def("step", &DualPandaScene::step, py::arg("num_steps") = 1, py::call_guard<py::gil_scoped_release>())
-      .def("arm_arm_contacts",
-           [](const DualPandaScene& d, double max_distance) {
-             py::list out;
-             for (const ContactPoint& c : d.arm_arm_contacts(max_distance)) out.append(contact_dict(c));
-             return out;
-           },
-           py::arg("max_distance") = 0.0)
+      .def("arm_arm_contacts", &DualPandaScene::arm_arm_contacts, py::arg("max_distance") = 0.0,
+           "Contacts (sim.Contact) between the two arms within max_distance (m).")
       .def("execute_keyposes",
            [](DualPandaScene& d, const Eigen::Ref<const ea::RowMatrixXd>& keyposes, const ExecutorOptions& options) {
              py::gil_scoped_release release;

@@ -92,6 +92,7 @@ struct ObjectOptions {
 
 /// A movable joint of a body.
 struct JointInfo {
+  int index = 0;                 ///< joint index within its body (movable joints, URDF order)
   std::string name;
   JointType type = JointType::Revolute;
   int link = 0;                  ///< link moved by the joint

@@ -191,6 +191,7 @@ void Scene::build_multibody(SceneBody& b, const Eigen::Isometry3d& base_pose, bo
     const LinkModel& l = m.links[i];
     if (l.joint_type == JointType::Fixed) continue;
     JointInfo ji;
+    ji.index = static_cast<int>(b.joints.size());
     ji.name = l.joint_name;
     ji.type = l.joint_type;
     ji.link = i - 1;

@@ -30,8 +30,7 @@ from __future__ import annotations
 
 import os
 import weakref
-from dataclasses import dataclass
-from typing import Dict, List, Optional, Sequence, Tuple, Union
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -60,35 +59,6 @@ BACKGROUND_ID = -1
 _ZERO7 = np.zeros(7)
 _ZERO7.setflags(write=False)
 Snapshot = _s.Snapshot
-LinkRef = Union[int, str]
-JointRef = Union[int, str]
-
-_SCENE_OPTIONS = (
-    "time_step",
-    "gravity",
-    "solver_iterations",
-    "contact_erp",
-    "joint_erp",
-    "friction_erp",
-    "residual_threshold",
-    "warmstarting_factor",
-    "linear_slop",
-    "collision_margin",
-    "cone_friction",
-    "linear_damping",
-    "angular_damping",
-)
-#: Contact parameters of free objects unless overridden (see Scene.add_box).
-_OBJECT_CONTACT = {"rolling_friction": 1e-3}
-_CONTACT_FIELDS = (
-    "lateral_friction",
-    "spinning_friction",
-    "rolling_friction",
-    "restitution",
-    "contact_stiffness",
-    "contact_damping",
-    "friction_anchor",
-)
 
 
 def _num(name: str, value) -> float:
@@ -111,475 +81,40 @@ def decode_segmentation_id(segmentation_id: int) -> Tuple[int, int]:
     return tuple(_s.decode_segmentation_id(segmentation_id=int(segmentation_id)))
 
 
-# ------------------------------------------------------------------ argument helpers
-def _per_joint(x, n: int, name: str) -> np.ndarray:
-    """(n,) values; a scalar is repeated n times."""
-    if np.ndim(x) == 0:
-        try:
-            x = np.full(n, float(x))
-        except (TypeError, ValueError) as e:
-            raise ValueError(f"{name}: expected a number or {n} numbers, got {type(x).__name__}") from e
-    return vector(name, x, n)
-
-
-def _optional(x, n: int, name: str) -> np.ndarray:
-    """Empty (= keep the current setting) for None, else like _per_joint."""
-    return np.zeros(0) if x is None else _per_joint(x, n, name)
-
-
-def _scene_options(kwargs: dict) -> "_s.SceneOptions":
-    o = _s.SceneOptions()
-    for k, v in kwargs.items():
-        if k not in _SCENE_OPTIONS:
-            raise TypeError(f"unexpected scene option {k!r}; expected one of {', '.join(_SCENE_OPTIONS)}")
-        setattr(o, k, vector(k, v, 3) if k == "gravity" else v)
-    o.validate()
-    return o
-
-
-def _contact_params(values: dict, base: Optional["_s.ContactParams"] = None) -> "_s.ContactParams":
-    p = _s.ContactParams()
-    if base is not None:
-        for f in _CONTACT_FIELDS:
-            setattr(p, f, getattr(base, f))
-    for k, v in values.items():
-        if k not in _CONTACT_FIELDS:
-            raise TypeError(f"unexpected contact parameter {k!r}; expected one of {', '.join(_CONTACT_FIELDS)}")
-        setattr(p, k, bool(v) if k == "friction_anchor" else float(v))
-    return p
-
-
-def _params_dict(p: "_s.ContactParams") -> Dict[str, float]:
-    return {f: getattr(p, f) for f in _CONTACT_FIELDS}
-
-
-@dataclass(frozen=True)
-class Contact:
-    """One contact point of the last step (A = the first body of the query).
-
-    ``normal_on_b`` is the unit world normal from B towards A; ``distance`` is signed (m, negative =
-    penetration); ``normal_force`` (N) is the force of the last step along the normal;
-    ``friction_force`` (3,) N world, on A.
-    """
-
-    body_a: int
-    link_a: int
-    body_b: int
-    link_b: int
-    position_on_a: np.ndarray
-    position_on_b: np.ndarray
-    normal_on_b: np.ndarray
-    distance: float
-    normal_force: float
-    friction_force: np.ndarray
-
-
-@dataclass(frozen=True)
-class JointInfo:
-    """A movable joint: type ``"revolute" | "continuous" | "prismatic"``, the link it moves, limits
-    (rad or m; +-inf for continuous joints), URDF effort/velocity limits (0 = not given), damping,
-    friction."""
-
-    index: int
-    name: str
-    type: str
-    link: int
-    lower_limit: float
-    upper_limit: float
-    max_force: float
-    max_velocity: float
-    damping: float
-    friction: float
-
-
-def _joint_type_name(t) -> str:
-    return t.name  # the C++ enum is bound with the URDF spellings ("revolute", ...)
+#: Contact point of the last step (C++ ``ContactPoint``): body/link ids, positions and normal (3,),
+#: signed distance (m), normal and friction forces (N); ``help(Contact)``.
+Contact = _s.Contact
+#: A movable joint (index, name, type, link, limits, effort/velocity limits, damping, friction).
+JointInfo = _s.JointInfo
 
 
 # ------------------------------------------------------------------ Scene
-class Scene:
-    """A Bullet world with URDF bodies and primitive objects.
+#: The Bullet scene: the C++ ``ea::sim::Scene`` bound as the API itself (links/joints by index or
+#: name, per-joint scalars broadcast, keyword options and contact parameters, docstrings in
+#: ``cpp/bindings/bind_sim_scene.cpp``; ``help(Scene)``). The camera methods below are the Python-only
+#: part (packaged objects; the camera rig and the shared renderer live in :mod:`energyaction.render`); they are added
+#: to the bound class, so every scene has them, the dual-Panda world's included.
+Scene = _s.Scene
 
-    Keyword options (see the module docstring for defaults): ``time_step`` (s), ``gravity`` (3,),
-    ``solver_iterations``, ``contact_erp``, ``joint_erp``, ``friction_erp``, ``residual_threshold``,
-    ``warmstarting_factor``, ``linear_slop`` (m), ``collision_margin`` (m), ``cone_friction``,
-    ``linear_damping``, ``angular_damping`` (1/s).
-    """
 
-    def __init__(self, _core_scene: Optional["_s.Scene"] = None, _owner=None, **options):
-        if _core_scene is not None:
-            self._c = _core_scene  # the C++ handle keeps the C++ DualPandaScene alive (reference_internal)
-            # weak: a strong reference made DualPandaScene <-> Scene a cycle only the GC could free
-            self._owner = weakref.ref(_owner) if _owner is not None else None
-        else:
-            self._c = _s.Scene(options=_scene_options(options))
-            self._owner = None
-        self._camera_rig: Optional[render.CameraRig] = None
-
-    # ---------------------------------------------------------------- properties
-    @property
-    def core(self) -> "_s.Scene":
-        """The C++ ``energyaction._core.sim.Scene`` (for other subsystems' bindings, e.g. cameras)."""
-        return self._c
-
-    @property
-    def time_step(self) -> float:
-        """Fixed step (s)."""
-        return self._c.time_step
-
-    @property
-    def time(self) -> float:
-        """Simulated time (s)."""
-        return self._c.time
-
-    @property
-    def step_count(self) -> int:
-        return self._c.step_count
-
-    @property
-    def num_bodies(self) -> int:
-        return self._c.num_bodies
-
-    # ---------------------------------------------------------------- bodies
-    def load_urdf(self, urdf_path: Union[str, os.PathLike], position=(0.0, 0.0, 0.0), orientation=(0.0, 0.0, 0.0, 1.0),
-                  fixed_base: bool = False, self_collision: bool = False, name: str = "",
-                  merge_fixed_links: bool = True) -> int:
-        """Load a URDF (any tree of revolute/continuous/prismatic/fixed joints) at the base pose.
-
-        ``position`` (3,) m, ``orientation`` (4,) xyzw. ``merge_fixed_links`` simulates links on
-        fixed joints as part of their parent's rigid body (same dynamics, faster; link indices,
-        poses and contacts stay per URDF link; merged links share contact parameters). Returns the
-        body id. Raises FileNotFoundError for a missing file and
-        :class:`energyaction.errors.FileFormatError` (a ValueError) naming the file for malformed URDFs.
-        """
-        path = os.fspath(urdf_path)
-        if not os.path.isfile(path):
-            raise FileNotFoundError(f"urdf_path: {path}: file not found")
-        return self._c.load_urdf(urdf_path=path, position=vector("position", position, 3),
-                                 orientation=vector("orientation", orientation, 4), fixed_base=bool(fixed_base),
-                                 self_collision=bool(self_collision), name=str(name),
-                                 merge_fixed_links=bool(merge_fixed_links))
+class _ScenePythonMethods:
+    """The Python-only methods of :class:`Scene` (packaged assets, energyaction.render's cameras),
+    added to the bound class below."""
 
     def load_object(self, name: str, position=(0.0, 0.0, 0.0), orientation=(0.0, 0.0, 0.0, 1.0),
                     fixed_base: bool = True) -> int:
         """Load a packaged object URDF by name (``"drawer"``, ``"door"``; see ``scenes/objects/``)."""
         return self.load_urdf(assets.path(f"objects/{name}.urdf"), position, orientation, fixed_base=fixed_base)
 
-    @staticmethod
-    def _object_kwargs(mass, rgba, name, contact) -> dict:
-        kw = dict(mass=_num("mass", mass), rgba=vector("rgba", rgba, 4), name=str(name))
-        kw.update(_params_dict(_contact_params({**_OBJECT_CONTACT, **contact})))
-        return kw
-
-    def add_box(self, size, position, orientation=(0.0, 0.0, 0.0, 1.0), *, mass: float = 0.1,
-                rgba=(0.8, 0.3, 0.2, 1.0), name: str = "", **contact) -> int:
-        """Free box; ``size`` (3,) full extents (m). ``mass`` 0 makes it static. Contact keywords:
-        lateral_friction (0.5), spinning_friction (0 m), rolling_friction (0.001 m; keeps lying
-        cylinders/capsules from creeping into rolling), restitution (0), contact_stiffness (0 =
-        rigid, N/m), contact_damping (N·s/m), friction_anchor (False). Returns the body id."""
-        return self._c.add_box(size=vector("size", size, 3), position=vector("position", position, 3),
-                               orientation=vector("orientation", orientation, 4),
-                               **self._object_kwargs(mass, rgba, name, contact))
-
-    def add_sphere(self, radius: float, position, orientation=(0.0, 0.0, 0.0, 1.0), *, mass: float = 0.1,
-                   rgba=(0.8, 0.3, 0.2, 1.0), name: str = "", **contact) -> int:
-        """Free sphere of ``radius`` (m). See :meth:`add_box` for the keywords."""
-        return self._c.add_sphere(radius=_num("radius", radius), position=vector("position", position, 3),
-                                  orientation=vector("orientation", orientation, 4),
-                                  **self._object_kwargs(mass, rgba, name, contact))
-
-    def add_cylinder(self, radius: float, length: float, position, orientation=(0.0, 0.0, 0.0, 1.0), *,
-                     mass: float = 0.1, rgba=(0.8, 0.3, 0.2, 1.0), name: str = "", **contact) -> int:
-        """Free cylinder along its local z (radius, full length in m). See :meth:`add_box`."""
-        return self._c.add_cylinder(radius=_num("radius", radius), length=_num("length", length),
-                                    position=vector("position", position, 3),
-                                    orientation=vector("orientation", orientation, 4),
-                                    **self._object_kwargs(mass, rgba, name, contact))
-
-    def add_capsule(self, radius: float, length: float, position, orientation=(0.0, 0.0, 0.0, 1.0), *,
-                    mass: float = 0.1, rgba=(0.8, 0.3, 0.2, 1.0), name: str = "", **contact) -> int:
-        """Free capsule along its local z; ``length`` = cylindrical part between the cap centres (m)."""
-        return self._c.add_capsule(radius=_num("radius", radius), length=_num("length", length),
-                                   position=vector("position", position, 3),
-                                   orientation=vector("orientation", orientation, 4),
-                                   **self._object_kwargs(mass, rgba, name, contact))
-
-    def add_mesh(self, mesh_path: Union[str, os.PathLike], position, orientation=(0.0, 0.0, 0.0, 1.0), *,
-                 scale=(1.0, 1.0, 1.0), mass: float = 0.1, rgba=(0.8, 0.3, 0.2, 1.0), name: str = "",
-                 **contact) -> int:
-        """Convex object from an OBJ/STL mesh (collision: convex hull; inertia from the closed mesh)."""
-        path = os.fspath(mesh_path)
-        if not os.path.isfile(path):
-            raise FileNotFoundError(f"mesh_path: {path}: file not found")
-        return self._c.add_mesh(mesh_path=path, scale=vector("scale", scale, 3), position=vector("position", position, 3),
-                                orientation=vector("orientation", orientation, 4),
-                                **self._object_kwargs(mass, rgba, name, contact))
-
-    def remove_body(self, body_id: int) -> None:
-        """Remove a body and the constraints attached to it."""
-        self._c.remove_body(body_id=int(body_id))
-
-    def body_ids(self) -> List[int]:
-        return list(self._c.body_ids())
-
-    def has_body(self, body_id: int) -> bool:
-        return self._c.has_body(body_id=int(body_id))
-
-    def body_name(self, body_id: int) -> str:
-        return self._c.body_name(body_id=int(body_id))
-
-    def find_body(self, name: str) -> Optional[int]:
-        """Id of the body called ``name`` or None."""
-        i = self._c.find_body(name=str(name))
-        return None if i < 0 else i
-
-    def is_fixed_base(self, body_id: int) -> bool:
-        return self._c.is_fixed_base(body_id=int(body_id))
-
-    def mass(self, body_id: int) -> float:
-        """Total mass (kg)."""
-        return self._c.mass(body_id=int(body_id))
-
-    # ---------------------------------------------------------------- links and joints
-    def num_links(self, body_id: int) -> int:
-        """Number of links other than the base."""
-        return self._c.num_links(body_id=int(body_id))
-
-    def link_index(self, body_id: int, link: LinkRef) -> int:
-        """Link index of a name (or an index, checked); -1 = base."""
-        if isinstance(link, str):
-            return self._c.link_index(body_id=int(body_id), link_name=link)
-        link = int(link)
-        self._c.link_name(body_id=int(body_id), link=link)  # range check -> ValueError("link: ...")
-        return link
-
-    def link_name(self, body_id: int, link: int) -> str:
-        return self._c.link_name(body_id=int(body_id), link=int(link))
-
-    def link_names(self, body_id: int) -> List[str]:
-        """All link names, base first (entry k is link k - 1)."""
-        return [self._c.link_name(body_id=int(body_id), link=l) for l in range(-1, self.num_links(body_id))]
-
-    def num_joints(self, body_id: int) -> int:
-        return self._c.num_joints(body_id=int(body_id))
-
-    def joint_index(self, body_id: int, joint: JointRef) -> int:
-        if isinstance(joint, str):
-            return self._c.joint_index(body_id=int(body_id), joint_name=joint)
-        joint = int(joint)
-        self._c.joint_info(body_id=int(body_id), joint=joint)  # range check
-        return joint
-
-    def joint_info(self, body_id: int, joint: JointRef) -> JointInfo:
-        j = self.joint_index(body_id, joint)
-        i = self._c.joint_info(body_id=int(body_id), joint=j)
-        return JointInfo(j, i.name, _joint_type_name(i.type), i.link, i.lower_limit, i.upper_limit, i.max_force,
-                         i.max_velocity, i.damping, i.friction)
-
-    def joint_names(self, body_id: int) -> List[str]:
-        return [self._c.joint_info(body_id=int(body_id), joint=j).name for j in range(self.num_joints(body_id))]
-
-    def joint_positions(self, body_id: int) -> np.ndarray:
-        """Joint positions (num_joints,) rad or m."""
-        return np.asarray(self._c.joint_positions(int(body_id)))
-
-    def joint_velocities(self, body_id: int) -> np.ndarray:
-        """Joint velocities (num_joints,) rad/s or m/s."""
-        return np.asarray(self._c.joint_velocities(int(body_id)))
-
-    def set_joint_positions(self, body_id: int, positions, velocities=None) -> None:
-        """Teleport all joints (num_joints,); velocities default to 0. Position-controlled joints
-        hold the new position."""
-        n = self.num_joints(body_id)
-        self._c.set_joint_positions(body_id=int(body_id), positions=vector("positions", positions, n),
-                                    velocities=np.zeros(0) if velocities is None else vector("velocities", velocities, n))
-
-    def base_pose(self, body_id: int) -> np.ndarray:
-        """World pose (4, 4) of the base link frame."""
-        return np.asarray(self._c.base_pose(int(body_id)))
-
-    def set_base_pose(self, body_id: int, position, orientation=(0.0, 0.0, 0.0, 1.0)) -> None:
-        """Teleport the base (position (3,) m, orientation (4,) xyzw); velocities are kept."""
-        self._c.set_base_pose(body_id=int(body_id), position=vector("position", position, 3),
-                              orientation=vector("orientation", orientation, 4))
-
-    def base_velocity(self, body_id: int) -> np.ndarray:
-        """(6,) [linear velocity of the base COM (m/s); angular velocity (rad/s)], world frame."""
-        return np.asarray(self._c.base_velocity(body_id=int(body_id)))
-
-    def set_base_velocity(self, body_id: int, linear=(0.0, 0.0, 0.0), angular=(0.0, 0.0, 0.0)) -> None:
-        self._c.set_base_velocity(body_id=int(body_id), linear=vector("linear", linear, 3),
-                                  angular=vector("angular", angular, 3))
-
-    def link_pose(self, body_id: int, link: LinkRef) -> np.ndarray:
-        """World pose (4, 4) of a link frame (URDF frame; -1 = base)."""
-        return np.asarray(self._c.link_pose(body_id=int(body_id), link=self.link_index(body_id, link)))
-
-    def link_poses(self, body_id: int) -> np.ndarray:
-        """World poses (num_links + 1, 4, 4) of all links, base first."""
-        return np.asarray(self._c.link_poses(body_id=int(body_id)))
-
-    def link_com(self, body_id: int, link: LinkRef) -> np.ndarray:
-        """World position (3,) of a link's centre of mass."""
-        return np.asarray(self._c.link_com(body_id=int(body_id), link=self.link_index(body_id, link)))
-
-    # ---------------------------------------------------------------- control
-    def _joints(self, body_id: int, joints) -> List[int]:
-        if joints is None:
-            return list(range(self.num_joints(body_id)))
-        if isinstance(joints, (str, int, np.integer)):
-            joints = [joints]
-        return [self.joint_index(body_id, j) for j in joints]
-
-    def set_joint_position_targets(self, body_id: int, targets, joints=None, max_forces=None, position_gains=None,
-                                   velocity_gains=None, target_velocities=None) -> None:
-        """Position control of ``joints`` (indices or names; None = all). ``targets`` (k,) rad or m;
-        optional (k,) or scalar: ``max_forces`` (N·m / N), ``position_gains`` and ``velocity_gains``
-        in [0, 1] (None keeps each joint's setting), ``target_velocities`` (feed-forward)."""
-        js = self._joints(body_id, joints)
-        k = len(js)
-        self._c.set_joint_position_targets(
-            int(body_id), _per_joint(targets, k, "targets"), js, _optional(max_forces, k, "max_forces"),
-            _optional(position_gains, k, "position_gains"), _optional(velocity_gains, k, "velocity_gains"),
-            _optional(target_velocities, k, "target_velocities"))
-
-    def set_joint_velocity_targets(self, body_id: int, targets, joints=None, max_forces=None,
-                                   velocity_gains=None) -> None:
-        """Velocity control of ``joints`` (None = all): ``targets`` (k,) rad/s or m/s."""
-        js = self._joints(body_id, joints)
-        k = len(js)
-        self._c.set_joint_velocity_targets(body_id=int(body_id), targets=_per_joint(targets, k, "targets"), joints=js,
-                                           max_forces=_optional(max_forces, k, "max_forces"),
-                                           velocity_gains=_optional(velocity_gains, k, "velocity_gains"))
-
-    def set_joint_torques(self, body_id: int, torques, joints=None) -> None:
-        """Torque control of ``joints`` (None = all): ``torques`` (k,) N·m or N, applied every step."""
-        js = self._joints(body_id, joints)
-        self._c.set_joint_torques(body_id=int(body_id), torques=_per_joint(torques, len(js), "torques"), joints=js)
-
-    def disable_joint_control(self, body_id: int, joints=None) -> None:
-        """Make ``joints`` passive (motors off; damping, friction and limits remain)."""
-        self._c.disable_joint_control(body_id=int(body_id), joints=self._joints(body_id, joints))
-
-    def joint_control(self, body_id: int, joint: JointRef) -> dict:
-        """Control state of one joint: mode ("none" | "position" | "velocity" | "torque"), targets, gains."""
-        c = self._c.joint_control(body_id=int(body_id), joint=self.joint_index(body_id, joint))
-        mode = {_s.ControlMode.None_: "none", _s.ControlMode.Position: "position",
-                _s.ControlMode.Velocity: "velocity", _s.ControlMode.Torque: "torque"}[c.mode]
-        return dict(mode=mode, target_position=c.target_position, target_velocity=c.target_velocity,
-                    position_gain=c.position_gain, velocity_gain=c.velocity_gain, max_force=c.max_force,
-                    torque=c.torque)
-
-    def joint_motor_forces(self, body_id: int) -> np.ndarray:
-        """(num_joints,) generalised force of each joint's motor in the last step (N·m or N)."""
-        return np.asarray(self._c.joint_motor_forces(body_id=int(body_id)))
-
-    def apply_external_force(self, body_id: int, link: LinkRef, force, position) -> None:
-        """World force (3,) N at world point ``position`` (3,) on ``link`` for the next step only."""
-        self._c.apply_external_force(body_id=int(body_id), link=self.link_index(body_id, link),
-                                     force=vector("force", force, 3), position=vector("position", position, 3))
-
-    # ---------------------------------------------------------------- contact material
-    def contact_params(self, body_id: int, link: LinkRef = -1) -> Dict[str, float]:
-        """Contact parameters of a link (see the keywords of :meth:`set_contact_params`)."""
-        return _params_dict(self._c.contact_params(body_id=int(body_id), link=self.link_index(body_id, link)))
-
-    def set_contact_params(self, body_id: int, link: Optional[LinkRef] = None, **params) -> None:
-        """Update contact parameters of ``link`` (None = every link): lateral_friction,
-        spinning_friction (m), rolling_friction (m), restitution, contact_stiffness (N/m; 0 = rigid),
-        contact_damping (N·s/m), friction_anchor. Unspecified parameters keep their value."""
-        links = range(-1, self.num_links(body_id)) if link is None else [self.link_index(body_id, link)]
-        for l in links:
-            base = self._c.contact_params(body_id=int(body_id), link=l)
-            self._c.set_contact_params(body_id=int(body_id), link=l, params=_contact_params(params, base))
-
-    def set_rgba(self, body_id: int, rgba, link: Optional[LinkRef] = None) -> None:
-        """Colour (4,) in [0, 1] of ``link``'s visuals (None = all links)."""
-        l = _s.ANY_LINK if link is None else self.link_index(body_id, link)
-        self._c.set_rgba(body_id=int(body_id), link=l, rgba=vector("rgba", rgba, 4))
-
-    # ---------------------------------------------------------------- stepping, contacts
-    def step(self, num_steps: int = 1) -> None:
-        """Advance ``num_steps`` fixed steps (GIL released)."""
-        if int(num_steps) < 0:
-            raise ValueError(f"num_steps: expected >= 0, got {num_steps}")
-        self._c.step(int(num_steps))
-
-    def contacts(self, body_a: Optional[int] = None, body_b: Optional[int] = None, link_a: Optional[LinkRef] = None,
-                 link_b: Optional[LinkRef] = None, max_distance: float = 0.001) -> List[Contact]:
-        """Contact points of the last step between (body_a, link_a) and (body_b, link_b); None = any.
-        Points farther apart than ``max_distance`` (m) are left out."""
-        def link(body, link, name):
-            if link is None:
-                return _s.ANY_LINK
-            if body is None:
-                raise ValueError(f"{name}: a link needs its body (body_{name[-1]})")
-            return self.link_index(body, link)
-
-        la, lb = link(body_a, link_a, "link_a"), link(body_b, link_b, "link_b")
-        raw = self._c.contacts(body_a=_s.ANY_BODY if body_a is None else int(body_a),
-                               body_b=_s.ANY_BODY if body_b is None else int(body_b), link_a=la, link_b=lb,
-                               max_distance=_num("max_distance", max_distance))
-        return [Contact(**c) for c in raw]
-
-    def in_contact(self, body_a: int, body_b: int, max_distance: float = 0.001) -> bool:
-        return self._c.in_contact(body_a=int(body_a), body_b=int(body_b), max_distance=_num("max_distance", max_distance))
-
-    # ---------------------------------------------------------------- constraints
-    def add_fixed_constraint(self, parent_body: int, parent_link: LinkRef, child_body: int, child_link: LinkRef,
-                             max_force: float = 1000.0) -> int:
-        """Weld child to parent at their current relative pose (force bound N). Returns its id."""
-        return self._c.add_fixed_constraint(parent_body=int(parent_body),
-                                            parent_link=self.link_index(parent_body, parent_link),
-                                            child_body=int(child_body), child_link=self.link_index(child_body, child_link),
-                                            max_force=_num("max_force", max_force))
-
-    def add_gear_constraint(self, body_id: int, joint_a: JointRef, joint_b: JointRef, ratio: float = -1.0,
-                            offset: float = 0.0, max_force: float = 1000.0) -> int:
-        """Couple two joints of a body: ``q_a + ratio * q_b = offset``. Returns its id."""
-        return self._c.add_gear_constraint(body_id=int(body_id), joint_a=self.joint_index(body_id, joint_a),
-                                           joint_b=self.joint_index(body_id, joint_b), ratio=_num("ratio", ratio),
-                                           offset=_num("offset", offset), max_force=_num("max_force", max_force))
-
-    def remove_constraint(self, constraint_id: int) -> None:
-        self._c.remove_constraint(constraint_id=int(constraint_id))
-
-    def constraint_ids(self) -> List[int]:
-        return list(self._c.constraint_ids())
-
-    # ---------------------------------------------------------------- state
-    def snapshot(self) -> Snapshot:
-        """Full state (bodies, joints, motor targets, constraints, contacts, time) for fast resets."""
-        return self._c.snapshot()
-
-    def restore(self, snapshot: Snapshot) -> None:
-        """Restore a snapshot of this scene (the set of bodies must be unchanged)."""
-        if not isinstance(snapshot, _s.Snapshot):
-            raise ValueError(f"snapshot: expected a Scene.snapshot() result, got {type(snapshot).__name__}")
-        self._c.restore(snapshot=snapshot)
-
-    def state_vector(self) -> np.ndarray:
-        """All bodies' base poses/velocities and joint positions/velocities, concatenated (for
-        determinism checks)."""
-        return np.asarray(self._c.state_vector())
-
-    def __repr__(self) -> str:
-        return f"Scene(bodies={self.num_bodies}, time={self.time:.4f} s, time_step={self.time_step:.6g} s)"
-
-    def visual_instances(self) -> List[dict]:
-        """Visual shapes at current poses: dicts with type, size, world_from_shape (4, 4), rgba (4,),
-        segmentation_id, and vertices/triangles for meshes."""
-        return list(self._c.visual_instances())
-
-    # ---------------------------------------------------------------- cameras (energyaction.render)
     @property
     def camera_rig(self) -> "render.CameraRig":
         """Named cameras: the six of :data:`energyaction.render.STANDARD_CAMERAS` (128x128; wrist
         cameras on the frames ``panda_left/panda_hand`` and ``panda_right/panda_hand``) plus the
         ones of :meth:`add_camera`. Frames are ``"<body name>/<link name>"``, ``"<body name>"`` (base) or ``""`` (world)."""
-        if self._camera_rig is None:
-            self._camera_rig = render.standard_camera_rig()
-        return self._camera_rig
+        rig = self.__dict__.get("_camera_rig")
+        if rig is None:
+            rig = self.__dict__["_camera_rig"] = render.standard_camera_rig()
+        return rig
 
     def add_camera(self, name: str, intrinsics: "render.Intrinsics", parent_frame: str = "",
                    parent_from_camera=None) -> None:
@@ -607,7 +142,7 @@ class Scene:
         w, h = (0, 0) if width is None else (int(width), int(height))
         if width is not None and (w <= 0 or h <= 0):
             raise ValueError(f"width: expected positive width and height, got {width}x{height}")
-        return list(render._r.scene_cameras(scene=self._c, rig=self.camera_rig, names=names, width=w, height=h))
+        return list(render._r.scene_cameras(scene=self, rig=self.camera_rig, names=names, width=w, height=h))
 
     def camera(self, name: str, width: Optional[int] = None, height: Optional[int] = None) -> "render.Camera":
         """Posed camera ``name`` (intrinsics + world_from_camera) at the current state."""
@@ -623,9 +158,14 @@ class Scene:
         names = self.camera_rig.names() if camera_names is None else camera_names
         names = [names] if isinstance(names, str) else list(names)
         cams = self.cameras(names, width, height)
-        outputs = render.shared_renderer()._impl.render_scene(scene=self._c, cameras=cams, rgb=bool(rgb),
+        outputs = render.shared_renderer()._impl.render_scene(scene=self, cameras=cams, rgb=bool(rgb),
                                                               depth=bool(depth), segmentation=bool(segmentation))
         return {n: render.CameraImages(c, d, s, cam) for n, (c, d, s), cam in zip(names, outputs, cams)}
+
+
+for _name in ("load_object", "camera_rig", "add_camera", "cameras", "camera", "render"):
+    setattr(Scene, _name, _ScenePythonMethods.__dict__[_name])
+del _name
 
 
 # ------------------------------------------------------------------ executor reports
@@ -823,11 +363,11 @@ class DualPandaScene:
         if not os.path.isfile(self._urdf_path):
             raise FileNotFoundError(f"urdf_path: {self._urdf_path}: file not found")
         o.urdf_path = self._urdf_path
-        o.scene = _scene_options(scene_options)
+        o.scene = _s.scene_options(**scene_options)
         o.with_table = bool(with_table)
         o.table_size = vector("table_size", table_size, 3)
         o.table_center_xy = vector("table_center_xy", table_center_xy, 2)
-        o.table_contact = _contact_params({"lateral_friction": table_friction})
+        o.table_contact = _s.contact_params(lateral_friction=table_friction)
         if home is not None:
             o.home = vector("home", home, 7)
         o.arm_position_gain = _num("arm_position_gain", arm_position_gain)
@@ -835,10 +375,10 @@ class DualPandaScene:
         o.gripper_force = _num("gripper_force", gripper_force)
         o.gripper_position_gain = _num("gripper_position_gain", gripper_position_gain)
         if finger_contact is not None:
-            o.finger_contact = _contact_params(finger_contact, o.finger_contact)
+            o.finger_contact = _s.contact_params(o.finger_contact, **finger_contact)
         o.grasp_assist = bool(grasp_assist)
         self._c = _s.DualPandaScene(options=o)
-        self._scene = Scene(_core_scene=self._c.scene, _owner=self)
+        self._scene = self._c.scene   # the C++ scene (its handle keeps this world's C++ object alive)
         self._arms = {n: Arm(self, self._c.arm(name=n)) for n in ("left", "right")}
 
     @property
@@ -902,7 +442,7 @@ class DualPandaScene:
 
     def arm_arm_contacts(self, max_distance: float = 0.0) -> List[Contact]:
         """Contact points between the two arms (left = A)."""
-        return [Contact(**c) for c in self._c.arm_arm_contacts(max_distance=_num("max_distance", max_distance))]
+        return list(self._c.arm_arm_contacts(max_distance=_num("max_distance", max_distance)))
 
     def __repr__(self) -> str:
         return f"DualPandaScene(bodies={self._scene.num_bodies}, time={self.time:.4f} s)"

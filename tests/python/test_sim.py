@@ -223,3 +223,42 @@ def test_contact_params_and_constraints():
     assert s.base_pose(box)[2, 3] > 0.6  # held up against gravity (the hand is at z = 0.59)
     s.remove_body(box)
     assert s.constraint_ids() == []
+
+
+def test_scene_is_the_bound_cpp_scene_with_names_broadcasting_and_python_extras(tmp_path):
+    """sim.Scene is _core.sim.Scene itself (docstrings once, in C++); links and joints by index or
+    name, scalars broadcast per joint, keyword options / contact parameters checked; the Python-only
+    methods (load_object, cameras) are on the bound class, so the dual-Panda world's scene has them."""
+    from energyaction import _core
+    assert sim.Scene is _core.sim.Scene and sim.Contact is _core.sim.Contact
+    assert "FileNotFoundError" in sim.Scene.load_urdf.__doc__ and "by index or name" in sim.Scene.__doc__
+    s = sim.Scene(time_step=1 / 480, gravity=(0, 0, -9.81))
+    assert s.time_step == pytest.approx(1 / 480) and s.core is s and "Scene(bodies=0" in repr(s)
+    b = s.load_urdf(PANDA, fixed_base=True)
+    info = s.joint_info(b, "panda_joint4")
+    assert info.index == 3 and s.joint_index(b, "panda_joint4") == 3 and isinstance(info, sim.JointInfo)
+    assert s.link_index(b, "panda_hand") == s.link_index(b, s.link_index(b, "panda_hand"))
+    np.testing.assert_array_equal(s.link_pose(b, "panda_hand"), s.link_pose(b, s.link_index(b, "panda_hand")))
+    s.set_joint_position_targets(b, 0.1, joints=["panda_joint1", 2], max_forces=50.0)
+    assert s.joint_control(b, "panda_joint1")["target_position"] == pytest.approx(0.1)
+    assert s.joint_control(b, 2)["max_force"] == pytest.approx(50.0)
+    s.set_contact_params(b, "panda_hand", lateral_friction=0.9)
+    assert s.contact_params(b, "panda_hand")["lateral_friction"] == pytest.approx(0.9)
+    assert s.find_body("nothing") is None
+    with pytest.raises(TypeError, match="unexpected scene option 'time_stepp'"):
+        sim.Scene(time_stepp=0.01)
+    with pytest.raises(TypeError, match="unexpected contact parameter 'friction'"):
+        s.add_box((0.1, 0.1, 0.1), (0.5, 0, 0.05), friction=0.3)
+    with pytest.raises(ValueError, match="^link: expected a link index or name"):
+        s.link_pose(b, 1.5)
+    with pytest.raises(ValueError, match="^link"):
+        s.link_pose(b, 99)
+    with pytest.raises(ValueError, match="^radius: expected a number"):
+        s.add_sphere("big", (0, 0, 0))
+    with pytest.raises(FileNotFoundError, match="^mesh_path"):
+        s.add_mesh(tmp_path / "none.obj", (0, 0, 0))
+    with pytest.raises(ValueError, match="^num_steps"):
+        s.step(-1)
+    with pytest.raises(ValueError, match="^snapshot"):
+        s.restore("not a snapshot")
+    assert hasattr(sim.DualPandaScene().scene, "render") and callable(sim.Scene.load_object)
