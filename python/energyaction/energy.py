@@ -50,7 +50,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from . import _core
+from . import _core, kinematics, nn
 from .action import BimanualCodec
 from ._validate import integer, real
 from ._validate import seed as seed_arg
@@ -200,9 +200,7 @@ def term_indices(terms: Sequence[Union[str, int]]) -> Tuple[int, ...]:
 
 
 def _core_chain(chain, name: str):
-    from .kinematics import Chain
-
-    if isinstance(chain, Chain):
+    if isinstance(chain, kinematics.Chain):
         return chain._c
     if isinstance(chain, _core.kinematics.Chain):
         return chain
@@ -212,9 +210,7 @@ def _core_chain(chain, name: str):
 def _core_network(network, name: str):
     if network is None:
         return None
-    from .nn import Network
-
-    if isinstance(network, Network):
+    if isinstance(network, nn.Network):
         return network.core
     if isinstance(network, _core.nn.Network):
         return network
@@ -236,8 +232,6 @@ class CoordinationEnergy:
 
     def __init__(self, params: Optional[CoordinationParams] = None, *, left_chain=None, right_chain=None,
                  weight_network=None):
-        from . import kinematics
-
         self.params = CoordinationParams() if params is None else params
         if not isinstance(self.params, CoordinationParams):
             raise ValueError(f"params: expected CoordinationParams, got {type(self.params).__name__}")

@@ -34,7 +34,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from . import _core, assets, render
+from . import _core, assets, kinematics, render
 from ._validate import vector
 
 _s = _core.sim
@@ -259,8 +259,6 @@ class Arm:
     def chain(self):
         """:class:`energyaction.kinematics.Chain` panda_link0 -> panda_grasptarget with this arm's base."""
         if self._chain is None:
-            from . import kinematics
-
             self._chain = kinematics.panda(self.name, urdf=self._urdf_path)
         return self._chain
 
