@@ -6,6 +6,8 @@
 #include <pybind11/stl.h>
 
 #include "bindings/pose_arrays.hpp"
+#include "bindings/py_args.hpp"
+#include "kinematics/chain.hpp"
 #include "common/types.hpp"
 #include "sim/dual_panda.hpp"
 #include "sim/scene.hpp"
@@ -205,33 +207,66 @@ void bind_sim(py::module_& m) {
     return s.scene.time();
   });
 
-  py::class_<Arm>(m, "Arm")
-      .def_property_readonly("name", &Arm::name)
+  using ea::bindings::args::number;
+  using ea::bindings::args::vec;
+  auto none_if_negative = [](int id) -> py::object { return id < 0 ? py::object(py::none()) : py::object(py::int_(id)); };
+  py::class_<Arm>(m, "Arm", py::dynamic_attr(),
+                  "Handle of one Panda of a DualPandaScene (7 arm joints, 2 fingers); from DualPandaScene.left / "
+                  ".right / .arm(name). Keyposes are [p (3) m, q (4) xyzw, g] of the TCP panda_grasptarget, world "
+                  "frame, g = 1 open.")
+      .def_property_readonly("name", &Arm::name, "'left' or 'right'.")
       .def_property_readonly("body_id", &Arm::body_id)
-      .def_property_readonly("arm_joints", &Arm::arm_joints)
-      .def_property_readonly("finger_joints", &Arm::finger_joints)
+      .def_property_readonly(
+          "arm_joints", [](const Arm& a) { return py::tuple(py::cast(a.arm_joints())); },
+          "Scene joint indices of panda_joint1..7.")
+      .def_property_readonly("finger_joints", [](const Arm& a) { return py::tuple(py::cast(a.finger_joints())); })
       .def_property_readonly("hand_link", &Arm::hand_link)
-      .def_property_readonly("finger_links", &Arm::finger_links)
-      .def_property_readonly("tcp_link", &Arm::tcp_link)
-      .def("joint_positions", &Arm::joint_positions)
-      .def("joint_velocities", &Arm::joint_velocities)
-      .def("set_joint_positions", &Arm::set_joint_positions, py::arg("q"))
-      .def("set_joint_targets", &Arm::set_joint_targets, py::arg("q"), py::arg("qd") = Eigen::Matrix<double, 7, 1>::Zero())
+      .def_property_readonly("finger_links", [](const Arm& a) { return py::tuple(py::cast(a.finger_links())); })
+      .def_property_readonly("tcp_link", &Arm::tcp_link, "Link index of panda_grasptarget.")
+      .def("joint_positions", &Arm::joint_positions, "(7,) rad.")
+      .def("joint_velocities", &Arm::joint_velocities, "(7,) rad/s.")
+      .def(
+          "set_joint_positions", [](Arm& a, const py::object& q) { a.set_joint_positions(vec("q", q, 7)); }, py::arg("q"),
+          "Teleport the arm joints (7,) rad; the targets follow, the gripper command is kept.")
+      .def(
+          "set_joint_targets",
+          [](Arm& a, const py::object& q, const py::object& qd) {
+            a.set_joint_targets(vec("q", q, 7), qd.is_none() ? Eigen::VectorXd::Zero(7).eval() : vec("qd", qd, 7));
+          },
+          py::arg("q"), py::arg("qd") = py::none(), "Position targets (7,) rad with optional feed-forward velocities (7,) rad/s.")
       .def("joint_targets", &Arm::joint_targets)
-      .def("tcp_pose", [](const Arm& a) { return mat(a.tcp_pose()); })
-      .def("keypose", &Arm::keypose)
-      .def("gripper_opening", &Arm::gripper_opening)
-      .def_property_readonly("gripper_command", &Arm::gripper_command)
-      .def("set_gripper", &Arm::set_gripper, py::arg("g"))
+      .def("tcp_pose", [](const Arm& a) { return mat(a.tcp_pose()); }, "World pose (4, 4) of the TCP frame panda_grasptarget.")
+      .def("keypose", &Arm::keypose, "Current keypose (8,) [p, q xyzw, g], g = opening / 0.0798 m clamped to [0, 1].")
+      .def("gripper_opening", &Arm::gripper_opening,
+           "Distance between the fingers (m; 0.0798 fully open: 0.1 mm inside the joint limits).")
+      .def_property_readonly("gripper_command", &Arm::gripper_command, "Commanded opening fraction in [0, 1].")
+      .def(
+          "set_gripper", [](Arm& a, const py::object& g) { a.set_gripper(number("g", g)); }, py::arg("g"),
+          "Command the opening fraction g in [0, 1] (1 = 0.0798 m open) with the gripper force bound.")
       .def("open_gripper", &Arm::open_gripper)
       .def("close_gripper", &Arm::close_gripper)
       .def("reset_gripper", &Arm::reset_gripper, py::arg("g"))
-      .def("held_object", &Arm::held_object, py::arg("min_force") = 0.05)
-      .def("finger_contacts", &Arm::finger_contacts)
+      .def(
+          "held_object",
+          [none_if_negative](const Arm& a, const py::object& min_force) {
+            return none_if_negative(a.held_object(number("min_force", min_force)));
+          },
+          py::arg("min_force") = 0.05,
+          "Body touching both fingers with normal force > min_force (N) (not a Panda or the table), or None.")
+      .def("finger_contacts", &Arm::finger_contacts, "Ids of the bodies touching either finger.")
       .def("set_grasp_assist", &Arm::set_grasp_assist, py::arg("enabled"))
-      .def_property_readonly("grasp_assist", &Arm::grasp_assist)
-      .def_property_readonly("grasp_assist_active", &Arm::grasp_assist_active)
-      .def_property_readonly("assisted_object", &Arm::assisted_object);
+      .def_property(
+          "grasp_assist", &Arm::grasp_assist, [](Arm& a, bool enabled) { a.set_grasp_assist(enabled); },
+          "Whether the grasp assist may weld held objects to the hand (default False).")
+      .def_property_readonly("grasp_assist_active", &Arm::grasp_assist_active,
+                             "True while an assist constraint holds an object.")
+      .def_property_readonly(
+          "assisted_object", [none_if_negative](const Arm& a) { return none_if_negative(a.assisted_object()); },
+          "Body welded by the grasp assist, or None.")
+      .def_property_readonly(
+          "core_chain", [](const Arm& a) { return ea::kinematics::Chain(a.chain()); },
+          "A copy of the C++ chain panda_link0 -> panda_grasptarget with this arm's base pose.")
+      .def("__repr__", [](const Arm& a) { return "Arm('" + a.name() + "', body_id=" + std::to_string(a.body_id()) + ")"; });
 
   py::class_<DualPandaScene>(m, "DualPandaScene")
       .def(py::init<const DualPandaOptions&>(), py::arg("options") = DualPandaOptions())

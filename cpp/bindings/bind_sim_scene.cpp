@@ -12,45 +12,18 @@
 #include <vector>
 
 #include "bindings/pose_arrays.hpp"
+#include "bindings/py_args.hpp"
 #include "common/types.hpp"
 #include "sim/scene.hpp"
 
 namespace py = pybind11;
 using namespace ea::sim;
 
+using namespace ea::bindings::args;
+
 namespace {
 
 Eigen::Matrix4d mat(const Eigen::Isometry3d& t) { return t.matrix(); }
-
-[[noreturn]] void value_error(const std::string& message) { throw py::value_error(message); }
-
-std::string repr_of(const py::handle& v) { return py::repr(v).cast<std::string>(); }
-
-/// (n,) float64 from any real array-like (the package's one vector check, energyaction._validate).
-Eigen::VectorXd vec(const char* name, const py::handle& value, Eigen::Index n) {
-  // Leaked on purpose: a static py::object would be released after the interpreter has finalised.
-  static const py::object* check = new py::object(py::module_::import("energyaction._validate").attr("vector"));
-  return (*check)(name, value, n).cast<Eigen::VectorXd>();
-}
-
-/// A real number (finiteness is the core's check); ValueError naming the argument otherwise.
-double number(const char* name, const py::handle& value) {
-  if (value.is_none() || py::isinstance<py::str>(value) || py::isinstance<py::bytes>(value))
-    value_error(std::string(name) + ": expected a number, got " + repr_of(value));
-  PyObject* f = PyNumber_Float(value.ptr());
-  if (f == nullptr) {
-    PyErr_Clear();
-    value_error(std::string(name) + ": expected a real number, got " + repr_of(value));
-  }
-  const double x = PyFloat_AsDouble(f);
-  Py_DECREF(f);
-  return x;
-}
-
-bool is_integer(const py::handle& v) {
-  static const py::object* integral = new py::object(py::module_::import("numbers").attr("Integral"));  // leaked
-  return !PyBool_Check(v.ptr()) && py::isinstance(v, *integral);
-}
 
 /// A link by index (range-checked) or name; -1 is the base.
 int link_arg(const Scene& s, int body_id, const py::handle& link, const char* name = "link") {

@@ -29,7 +29,6 @@ gripper is closed and is reported by :attr:`Arm.grasp_assist_active`.
 from __future__ import annotations
 
 import os
-import weakref
 from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -56,8 +55,6 @@ __all__ = [
 
 #: Segmentation id of background pixels.
 BACKGROUND_ID = -1
-_ZERO7 = np.zeros(7)
-_ZERO7.setflags(write=False)
 Snapshot = _s.Snapshot
 
 
@@ -212,133 +209,21 @@ REFERENCE_SCENE: dict = {}
 
 
 # ------------------------------------------------------------------ dual Panda
-class Arm:
-    """Handle of one Panda of a :class:`DualPandaScene` (7 arm joints, 2 fingers)."""
+#: One Panda of a :class:`DualPandaScene`: the C++ ``ea::sim::Arm`` bound as the API itself
+#: (``help(Arm)``); :attr:`Arm.chain` below is its Python-only part.
+Arm = _s.Arm
 
-    def __init__(self, owner: "DualPandaScene", core_arm: "_s.Arm"):
-        # weak (issue 11): DualPandaScene -> Arm -> DualPandaScene was a reference cycle, so 2000
-        # create/delete cycles waited for the GC (1 GB peak RSS). The C++ arm handle keeps the C++
-        # scene alive by itself.
-        self._owner = weakref.ref(owner)
-        self._urdf_path = owner._urdf_path
-        self._c = core_arm
-        self._chain = None
 
-    @property
-    def name(self) -> str:
-        """"left" or "right"."""
-        return self._c.name
+def _arm_chain(self) -> "kinematics.Chain":
+    """:class:`energyaction.kinematics.Chain` panda_link0 -> panda_grasptarget with this arm's base
+    (a copy of the arm's C++ chain, made on first use; changing it does not change the arm)."""
+    chain = self.__dict__.get("_chain")
+    if chain is None:
+        chain = self.__dict__["_chain"] = kinematics.Chain(self.core_chain)
+    return chain
 
-    @property
-    def body_id(self) -> int:
-        return self._c.body_id
 
-    @property
-    def arm_joints(self) -> Tuple[int, ...]:
-        """Scene joint indices of panda_joint1..7."""
-        return tuple(self._c.arm_joints)
-
-    @property
-    def finger_joints(self) -> Tuple[int, int]:
-        return tuple(self._c.finger_joints)
-
-    @property
-    def hand_link(self) -> int:
-        return self._c.hand_link
-
-    @property
-    def finger_links(self) -> Tuple[int, int]:
-        return tuple(self._c.finger_links)
-
-    @property
-    def tcp_link(self) -> int:
-        """Link index of panda_grasptarget."""
-        return self._c.tcp_link
-
-    @property
-    def chain(self):
-        """:class:`energyaction.kinematics.Chain` panda_link0 -> panda_grasptarget with this arm's base."""
-        if self._chain is None:
-            self._chain = kinematics.panda(self.name, urdf=self._urdf_path)
-        return self._chain
-
-    def joint_positions(self) -> np.ndarray:
-        """(7,) rad."""
-        return np.asarray(self._c.joint_positions())
-
-    def joint_velocities(self) -> np.ndarray:
-        """(7,) rad/s."""
-        return np.asarray(self._c.joint_velocities())
-
-    def set_joint_positions(self, q) -> None:
-        """Teleport the arm joints (7,) rad; the targets follow, the gripper command is kept."""
-        self._c.set_joint_positions(q=vector("q", q, 7))
-
-    def set_joint_targets(self, q, qd=None) -> None:
-        """Position targets (7,) rad with optional feed-forward velocities (7,) rad/s."""
-        self._c.set_joint_targets(vector("q", q, 7), _ZERO7 if qd is None else vector("qd", qd, 7))
-
-    def joint_targets(self) -> np.ndarray:
-        return np.asarray(self._c.joint_targets())
-
-    def tcp_pose(self) -> np.ndarray:
-        """World pose (4, 4) of the TCP frame panda_grasptarget."""
-        return np.asarray(self._c.tcp_pose())
-
-    def keypose(self) -> np.ndarray:
-        """Current keypose (8,) [p, q xyzw, g], g = opening / 0.0798 m clamped to [0, 1]."""
-        return np.asarray(self._c.keypose())
-
-    def gripper_opening(self) -> float:
-        """Distance between the fingers (m; 0.0798 fully open: 0.1 mm inside the joint limits)."""
-        return float(self._c.gripper_opening())
-
-    @property
-    def gripper_command(self) -> float:
-        """Commanded opening fraction in [0, 1]."""
-        return float(self._c.gripper_command)
-
-    def set_gripper(self, g: float) -> None:
-        """Command the opening fraction g in [0, 1] (1 = 0.0798 m open) with the gripper force bound."""
-        self._c.set_gripper(g=_num("g", g))
-
-    def open_gripper(self) -> None:
-        self._c.open_gripper()
-
-    def close_gripper(self) -> None:
-        self._c.close_gripper()
-
-    def held_object(self, min_force: float = 0.05) -> Optional[int]:
-        """Body touching both fingers with normal force > min_force (N) (not a Panda or the table),
-        or None."""
-        b = self._c.held_object(min_force=_num("min_force", min_force))
-        return None if b < 0 else b
-
-    def finger_contacts(self) -> List[int]:
-        """Ids of the bodies touching either finger."""
-        return list(self._c.finger_contacts())
-
-    @property
-    def grasp_assist(self) -> bool:
-        """Whether the grasp assist may weld held objects to the hand (default False)."""
-        return bool(self._c.grasp_assist)
-
-    @grasp_assist.setter
-    def grasp_assist(self, enabled: bool) -> None:
-        self._c.set_grasp_assist(enabled=bool(enabled))
-
-    @property
-    def grasp_assist_active(self) -> bool:
-        """True while an assist constraint holds an object."""
-        return bool(self._c.grasp_assist_active)
-
-    @property
-    def assisted_object(self) -> Optional[int]:
-        b = self._c.assisted_object
-        return None if b < 0 else b
-
-    def __repr__(self) -> str:
-        return f"Arm({self.name!r}, body_id={self.body_id})"
+Arm.chain = property(_arm_chain)
 
 
 class DualPandaScene:
@@ -377,7 +262,7 @@ class DualPandaScene:
         o.grasp_assist = bool(grasp_assist)
         self._c = _s.DualPandaScene(options=o)
         self._scene = self._c.scene   # the C++ scene (its handle keeps this world's C++ object alive)
-        self._arms = {n: Arm(self, self._c.arm(name=n)) for n in ("left", "right")}
+        self._arms = {n: self._c.arm(name=n) for n in ("left", "right")}
 
     @property
     def scene(self) -> Scene:

@@ -262,3 +262,23 @@ def test_scene_is_the_bound_cpp_scene_with_names_broadcasting_and_python_extras(
     with pytest.raises(ValueError, match="^snapshot"):
         s.restore("not a snapshot")
     assert hasattr(sim.DualPandaScene().scene, "render") and callable(sim.Scene.load_object)
+
+
+def test_arm_is_the_bound_cpp_arm():
+    """sim.Arm is the C++ arm handle (docstrings in C++), with the Python-only chain property; its
+    chain equals kinematics.panda's; argument errors name the argument; -1 ids come back as None."""
+    from energyaction import _core
+    d = sim.DualPandaScene()
+    assert sim.Arm is _core.sim.Arm and isinstance(d.left, sim.Arm) and d.arm("right") is d.right
+    assert "TCP" in sim.Arm.tcp_pose.__doc__ and repr(d.left).startswith("Arm('left'")
+    assert isinstance(d.left.arm_joints, tuple) and len(d.left.arm_joints) == 7
+    q = kinematics.HOME_Q + 0.1
+    np.testing.assert_allclose(d.left.chain.forward(q), kinematics.panda("left").forward(q), atol=1e-12)
+    assert d.left.chain is d.left.chain
+    assert d.left.held_object() is None and d.left.assisted_object is None
+    d.left.grasp_assist = True
+    assert d.left.grasp_assist
+    with pytest.raises(ValueError, match="^q: expected shape"):
+        d.left.set_joint_positions(np.zeros(6))
+    with pytest.raises(ValueError, match="^g: expected a number"):
+        d.left.set_gripper("open")
