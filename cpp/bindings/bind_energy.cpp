@@ -277,7 +277,9 @@ void bind_energy(py::module_& m) {
                                                          chain_copy(right_chain, "right_chain"), weight_network);
            }),
            py::arg("params"), py::arg("left_chain"), py::arg("right_chain"), py::arg("weight_network") = py::none())
-      .def_property_readonly("params", &CoordinationEnergy::params)
+      .def_property_readonly(
+          "params", [](const CoordinationEnergy& e) { return CoordinationParams(e.params()); },
+          "A copy of the energy's parameters (the energy is immutable and safe to share).")
       .def_property_readonly("has_weight_network", [](const CoordinationEnergy& e) { return e.weight_network() != nullptr; })
       .def(
           "evaluate",

@@ -271,7 +271,9 @@ void bind_sim(py::module_& m) {
   py::class_<DualPandaScene>(m, "DualPandaScene")
       .def(py::init<const DualPandaOptions&>(), py::arg("options") = DualPandaOptions())
       .def_property_readonly("scene", py::overload_cast<>(&DualPandaScene::scene), py::return_value_policy::reference_internal)
-      .def_property_readonly("options", &DualPandaScene::options)
+      .def_property_readonly(
+          "options", [](const DualPandaScene& d) { return DualPandaOptions(d.options()); },
+          "A copy of the world's options (they are fixed at construction).")
       .def("arm", py::overload_cast<const std::string&>(&DualPandaScene::arm), py::arg("name"),
            py::return_value_policy::reference_internal)
       .def_property_readonly("table_id", &DualPandaScene::table_id)

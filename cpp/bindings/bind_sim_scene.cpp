@@ -244,7 +244,9 @@ void bind_sim_scene(py::module_& m) {
       .def(py::init([](const py::kwargs& options) { return std::make_unique<Scene>(scene_options(options)); }))
       .def_property_readonly("core", [](py::object self) { return self; },
                              "This scene (the object other subsystems' bindings take).")
-      .def_property_readonly("options", &Scene::options)
+      .def_property_readonly(
+          "options", [](const Scene& s) { return SceneOptions(s.options()); },
+          "A copy of the scene's options (they are fixed at construction).")
       .def_property_readonly("time_step", &Scene::time_step, "Fixed step (s).")
       .def_property_readonly("time", &Scene::time, "Simulated time (s).")
       .def_property_readonly("step_count", &Scene::step_count)

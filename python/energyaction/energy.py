@@ -232,15 +232,21 @@ class CoordinationEnergy:
 
     def __init__(self, params: Optional[CoordinationParams] = None, *, left_chain=None, right_chain=None,
                  weight_network=None):
-        self.params = CoordinationParams() if params is None else params
-        if not isinstance(self.params, CoordinationParams):
-            raise ValueError(f"params: expected CoordinationParams, got {type(self.params).__name__}")
+        params = CoordinationParams() if params is None else params
+        if not isinstance(params, CoordinationParams):
+            raise ValueError(f"params: expected CoordinationParams, got {type(params).__name__}")
         left = kinematics.panda("left") if left_chain is None else left_chain
         right = kinematics.panda("right") if right_chain is None else right_chain
         self.weight_network = weight_network
-        self._c = _e.CoordinationEnergy(self.params, _core_chain(left, "left_chain"),
+        self._c = _e.CoordinationEnergy(params, _core_chain(left, "left_chain"),
                                         _core_chain(right, "right_chain"),
                                         _core_network(weight_network, "weight_network"))
+
+    @property
+    def params(self) -> CoordinationParams:
+        """A copy of the energy's parameters (the energy is immutable: changing the copy changes
+        nothing; build a new energy with ``params.replace(...)``)."""
+        return self._c.params
 
     def evaluate(self, action, history, joints, gradient: str = "total") -> CoordinationEval:
         """E_coord of candidates ``action`` (B, 16); ``history`` (B, 48) and ``joints`` (B, 14), or one

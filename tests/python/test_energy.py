@@ -292,3 +292,17 @@ def test_parameter_structs_are_the_bound_cpp_structs_with_value_semantics():
         energy.GammaSchedule().gamma_max = 2.0                                   # immutable, hashable
     assert hash(energy.GammaSchedule()) == hash(energy.GammaSchedule())
     assert energy.GammaSchedule(power=1.0)(0.5) == 0.5
+
+
+def test_parameters_read_back_from_an_energy_or_a_scene_are_copies():
+    """An energy and a scene are immutable: the parameters they return are copies."""
+    from energyaction import sim
+    coord = energy.CoordinationEnergy(energy.CoordinationParams(d_ee=0.2))
+    p = coord.params
+    p.d_ee = 0.5
+    assert coord.params.d_ee == 0.2 and coord._c.params.d_ee == 0.2
+    coord._c.params.d_ee = 0.7
+    assert coord.params.d_ee == 0.2
+    s = sim.Scene(time_step=1 / 480)
+    s.options.time_step = 0.1
+    assert s.options.time_step == pytest.approx(1 / 480) and s.time_step == pytest.approx(1 / 480)
