@@ -7,8 +7,8 @@
 
 #include "bindings/pose_arrays.hpp"
 #include "bindings/py_args.hpp"
-#include "kinematics/chain.hpp"
 #include "common/types.hpp"
+#include "kinematics/chain.hpp"
 #include "sim/dual_panda.hpp"
 #include "sim/scene.hpp"
 #include "urdf/model.hpp"
