@@ -22,10 +22,18 @@ from hang_watchdog import dump_stacks, summary  # noqa: E402
 TIMEOUT_S = 240
 
 
+def _normal_scheduling():
+    """In the child: the default time-sharing policy on every CPU, whatever the test process has
+    (a real-time busy loop would starve the episode beside it for good)."""
+    if hasattr(os, "sched_setscheduler"):
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        os.sched_setaffinity(0, range(os.cpu_count() or 1))
+
+
 def _run(pad: int, hash_seed: int) -> str:
     env = {**os.environ, "PYTHONHASHSEED": str(hash_seed)}
     proc = subprocess.Popen([sys.executable, str(SCRIPT), str(pad)], env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=_normal_scheduling)
     try:
         stdout, stderr = proc.communicate(timeout=TIMEOUT_S)
     except subprocess.TimeoutExpired:
@@ -41,7 +49,7 @@ def _run(pad: int, hash_seed: int) -> str:
 @pytest.mark.slow
 def test_episode_is_bit_identical_across_fresh_processes():
     results = [_run(pad, seed) for pad, seed in ((0, 0), (24, 1), (40, 2), (56, 3), (72, 4), (88, 5))]
-    burner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    burner = subprocess.Popen([sys.executable, "-c", "while True: pass"], preexec_fn=_normal_scheduling)
     try:
         results.append(_run(104, 6))   # the machine loaded by another process
     finally:
