@@ -36,33 +36,6 @@ def pytest_configure(config):
                                             stderr=_watchdog["stderr"])
 
 
-def _scheduling():
-    """(policy, affinity) of this process, or None where the OS has no such calls."""
-    if not hasattr(os, "sched_getscheduler"):
-        return None
-    return os.sched_getscheduler(0), frozenset(os.sched_getaffinity(0))
-
-
-#: This process's scheduling at start-up: a test (or a library it loads) that changes it is reported
-#: and the change undone. A library that made the test process SCHED_FIFO (priority 99, as root)
-#: made every later child real-time too, and a real-time busy loop then starved the child beside it
-#: for good: test_reproducibility's "hang" of earlier stops (the episode process runnable, 0 s CPU).
-_START_SCHEDULING = _scheduling()
-
-
-@pytest.hookimpl(hookwrapper=True)
-def pytest_runtest_call(item):
-    yield
-    now = _scheduling()
-    if now is None or now == _START_SCHEDULING:
-        return
-    policy, cpus = _START_SCHEDULING
-    os.sched_setscheduler(0, policy, os.sched_param(0))
-    os.sched_setaffinity(0, cpus)
-    item.warn(pytest.PytestWarning(f"{item.nodeid} changed this process's scheduling (policy {now[0]}, "
-                                   f"CPUs {sorted(now[1])}); reset to policy {policy}, CPUs {sorted(cpus)}"))
-
-
 def pytest_runtest_logstart(nodeid, location):
     heartbeat = _watchdog.get("heartbeat")
     if heartbeat is not None:
