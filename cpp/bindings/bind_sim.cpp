@@ -209,7 +209,7 @@ void bind_sim(py::module_& m) {
 
   using ea::bindings::args::number;
   using ea::bindings::args::vec;
-  auto none_if_negative = [](int id) -> py::object { return id < 0 ? py::object(py::none()) : py::object(py::int_(id)); };
+  using ea::bindings::args::id_or_none;
   py::class_<Arm>(m, "Arm", py::dynamic_attr(),
                   "Handle of one Panda of a DualPandaScene (7 arm joints, 2 fingers); from DualPandaScene.left / "
                   ".right / .arm(name). Keyposes are [p (3) m, q (4) xyzw, g] of the TCP panda_grasptarget, world "
@@ -248,8 +248,8 @@ void bind_sim(py::module_& m) {
       .def("reset_gripper", &Arm::reset_gripper, py::arg("g"))
       .def(
           "held_object",
-          [none_if_negative](const Arm& a, const py::object& min_force) {
-            return none_if_negative(a.held_object(number("min_force", min_force)));
+          [](const Arm& a, const py::object& min_force) {
+            return id_or_none(a.held_object(number("min_force", min_force)));
           },
           py::arg("min_force") = 0.05,
           "Body touching both fingers with normal force > min_force (N) (not a Panda or the table), or None.")
@@ -261,7 +261,7 @@ void bind_sim(py::module_& m) {
       .def_property_readonly("grasp_assist_active", &Arm::grasp_assist_active,
                              "True while an assist constraint holds an object.")
       .def_property_readonly(
-          "assisted_object", [none_if_negative](const Arm& a) { return none_if_negative(a.assisted_object()); },
+          "assisted_object", [](const Arm& a) { return id_or_none(a.assisted_object()); },
           "Body welded by the grasp assist, or None.")
       .def_property_readonly(
           "core_chain", [](const Arm& a) { return ea::kinematics::Chain(a.chain()); },

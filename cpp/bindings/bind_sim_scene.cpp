@@ -329,10 +329,7 @@ void bind_sim_scene(py::module_& m) {
       .def("body_name", &Scene::body_name, py::arg("body_id"))
       .def(
           "find_body",
-          [](const Scene& s, const std::string& name) -> py::object {
-            const int i = s.find_body(name);
-            return i < 0 ? py::object(py::none()) : py::object(py::int_(i));
-          },
+          [](const Scene& s, const std::string& name) { return id_or_none(s.find_body(name)); },
           py::arg("name"), "Id of the body called name, or None.")
       .def("is_fixed_base", &Scene::is_fixed_base, py::arg("body_id"))
       .def("mass", &Scene::mass, py::arg("body_id"), "Total mass (kg).")

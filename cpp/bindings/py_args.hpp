@@ -40,4 +40,7 @@ inline bool is_integer(const py::handle& v) {
   return !PyBool_Check(v.ptr()) && py::isinstance(v, *integral);
 }
 
+/// A body id, or None where the core returns -1 (no such body).
+inline py::object id_or_none(int id) { return id < 0 ? py::object(py::none()) : py::object(py::int_(id)); }
+
 }  // namespace ea::bindings::args
