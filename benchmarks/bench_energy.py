@@ -126,6 +126,7 @@ def bench_sampling(rng):
     coord = energy.CoordinationEnergy()
     total = energy.TotalEnergy(energy.CompositionalEnergy(left, right), coord, codec)
     guided = energy.GuidedField(comp, coord, codec)
+    guided_serial_ik = energy.GuidedField(comp, coord, codec, split_ik=False)   # same-run baseline
     home = np.concatenate([kinematics.HOME_Q, kinematics.HOME_Q])
     print("== composed (+guided) action, 5 flow steps, 5 networks (256 x 4) per step (us per action)")
     # thresholds from 64 observations (50th / 90th percentile of the initial-step energy)
@@ -139,13 +140,17 @@ def bench_sampling(rng):
         cond = energy.guided_condition(c, h, home)
         x0 = dn.standard_normal(B, 20, 1)
         t_plain = per_action(lambda: dn.sample_flow(comp, 5, x0=x0, cond=c), B)
+        t_guided_serial = per_action(lambda: dn.sample_flow(guided_serial_ik, 5, x0=x0, cond=cond), B)
         t_guided = per_action(lambda: dn.sample_flow(guided, 5, x0=x0, cond=cond), B)
+        assert np.array_equal(dn.sample_flow(guided, 5, x0=x0, cond=cond).samples,
+                              dn.sample_flow(guided_serial_ik, 5, x0=x0, cond=cond).samples)
         r1 = energy.sample_adaptive(guided, total, cond=cond, x0=x0, tau_low=cal.tau_low, tau_high=cal.tau_high)
         t_a1 = per_action(lambda: energy.sample_adaptive(guided, total, cond=cond, x0=x0, tau_low=cal.tau_low,
                                                      tau_high=cal.tau_high), B)
         r2 = energy.sample_early_stop(guided, total, cond=cond, x0=x0, tau_low=cal.tau_low)
         t_a2 = per_action(lambda: energy.sample_early_stop(guided, total, cond=cond, x0=x0, tau_low=cal.tau_low), B)
-        print(f"  batch {B:3d}: plain {t_plain:9.1f}   guided {t_guided:9.1f} ({t_guided / t_plain:4.2f}x plain)   "
+        print(f"  batch {B:3d}: plain {t_plain:9.1f}   guided {t_guided:9.1f} ({t_guided / t_plain:4.2f}x plain; "
+              f"IK on the caller {t_guided_serial:9.1f}, split {t_guided_serial / t_guided:4.2f}x faster)   "
               f"Alg.1 {t_a1:9.1f} (mean steps {r1.mean_steps:.2f})   Alg.2 {t_a2:9.1f} (mean steps {r2.mean_steps:.2f})")
     return left, right, total, coord
 

@@ -421,11 +421,13 @@ void bind_energy(py::module_& m) {
 
   py::class_<GuidedField, denoise::Field, std::shared_ptr<GuidedField>>(m, "GuidedField")
       .def(py::init([](const py::object& composed, std::shared_ptr<CoordinationEnergy> energy, const BimanualCodec& codec,
-                       const GammaSchedule& gamma) {
+                       const GammaSchedule& gamma, bool split_ik) {
              if (composed.is_none()) throw std::invalid_argument("composed: expected a field, got None");
-             return std::make_shared<GuidedField>(bindings::as_field(composed), energy, codec, gamma);
+             return std::make_shared<GuidedField>(bindings::as_field(composed), energy, codec, gamma, split_ik);
            }),
-           py::arg("composed"), py::arg("energy"), py::arg("codec"), py::arg("gamma"))
+           py::arg("composed"), py::arg("energy"), py::arg("codec"), py::arg("gamma"), py::arg("split_ik") = true)
+      .def_property_readonly("split_ik", &GuidedField::split_ik,
+                             "The energy's IK solves are split over the composed field's helper thread.")
       .def_property_readonly("composed_cond_dim", &GuidedField::composed_cond_dim)
       .def_property_readonly("gamma", &GuidedField::gamma)
       .def_property_readonly("codec", &GuidedField::codec)

@@ -165,6 +165,11 @@ void ComposedField::run_arms(LeftTask&& left_task, RightTask&& right_task) const
   }
 }
 
+void ComposedField::fork_join(const std::function<void()>& main, const std::function<void()>& side) const {
+  const std::lock_guard<std::mutex> lock(mutex_);
+  run_arms(main, side);
+}
+
 void ComposedField::set_weights(double w_left, double w_right) {
   require(std::isfinite(w_left), "w_left", "expected a finite weight, got " + std::to_string(w_left));
   require(std::isfinite(w_right), "w_right", "expected a finite weight, got " + std::to_string(w_right));

@@ -65,8 +65,12 @@ class ComposedField : public denoise::Field {
   bool parallel() const;
   /// Turn parallel evaluation on or off; off stops the helper thread (started again on demand).
   void set_parallel(bool parallel);
-  /// Right-arm evaluations that ran on the helper thread so far (0 when sequential).
+  /// Right-arm evaluations that ran on the helper thread so far (0 when sequential); with
+  /// fork_join(), also the side tasks a wrapping field ran on it.
   long helper_evaluations() const;
+  /// Field::fork_join on this field's helper thread when parallel evaluation applies (the same
+  /// thread, back-off and lock as evaluate()), else main() then side() here.
+  void fork_join(const std::function<void()>& main, const std::function<void()>& side) const override;
   /// Op index where the prior's network is split between the threads (-1: no staged prior, i.e.
   /// no prior or a prior that is not a FlowPolicy). Ops [0, split_op()) run with the left arm.
   int split_op() const;

@@ -1,5 +1,6 @@
 #pragma once
 /// The common-frame field interface every policy, composition and guidance implements (docs/design.md §2).
+#include <functional>
 #include <memory>
 
 #include "common/types.hpp"
@@ -39,6 +40,16 @@ class Field {
                              FieldEval& unconditioned) const {
     evaluate(x, s, cond, true, conditioned);
     evaluate(x, s, cond, false, unconditioned);
+  }
+  /// Runs main() on the calling thread and side() concurrently on a helper thread that this field
+  /// owns for its own parallel evaluation, if it has one (compose::ComposedField), else main() then
+  /// side() here; returns when both have finished (main()'s exception first, else side()'s). Lets a
+  /// field that wraps this one (energy::GuidedField) split independent work of its own without a
+  /// second helper thread competing for the other core. Callers' results must not depend on where
+  /// side() runs. Not to be called from inside this field's evaluate().
+  virtual void fork_join(const std::function<void()>& main, const std::function<void()>& side) const {
+    main();
+    side();
   }
 };
 

@@ -5,6 +5,7 @@
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "energy/action_codec.hpp"
 #include "kinematics/chain.hpp"
@@ -126,7 +127,7 @@ RowMatrixXd CoordinationEnergy::weights(const Eigen::Ref<const RowMatrixXd>& act
 void CoordinationEnergy::evaluate(const Eigen::Ref<const RowMatrixXd>& action,
                                   const Eigen::Ref<const RowMatrixXd>& history,
                                   const Eigen::Ref<const RowMatrixXd>& joints, GradientMode gradient,
-                                  CoordinationEval& out) const {
+                                  CoordinationEval& out, const ForkJoin& fork_join) const {
   require_shape(action, -1, kBimanualActionDim, "action");
   const Eigen::Index B = action.rows();
   require(joints.rows() == 1 || joints.rows() == B, "joints",
@@ -161,13 +162,38 @@ void CoordinationEnergy::evaluate(const Eigen::Ref<const RowMatrixXd>& action,
   ik_opt.num_restarts = 0;
   const kinematics::Chain* chains[2] = {left_.get(), right_.get()};
 
+  // Joint term, first pass: IK of both arms of every row from the current joints, as 2B
+  // independent (row, arm) solves; with fork_join the second half runs as its side task.
+  const Eigen::Index num_solves = 2 * B;
+  std::vector<Eigen::Vector4d> q_unit(static_cast<size_t>(num_solves));
+  std::vector<double> q_norm(static_cast<size_t>(num_solves));
+  auto solve = [&](Eigen::Index begin, Eigen::Index end) {
+    for (Eigen::Index t = begin; t < end; ++t) {
+      const Eigen::Index b = t / 2;
+      const int arm = static_cast<int>(t % 2);
+      const size_t i = static_cast<size_t>(t);
+      const Eigen::Isometry3d T = target_pose(action.row(b).data() + 8 * arm, q_unit[i], q_norm[i]);
+      const Eigen::VectorXd j0 = joints.row(broadcast_row(joints, b)).segment<kArmJoints>(kArmJoints * arm).transpose();
+      const kinematics::IkResult r = chains[arm]->ik(T, j0, ik_opt);
+      out.joints.row(b).segment<kArmJoints>(kArmJoints * arm) = r.q.transpose();
+      out.ik_converged(b, arm) = r.converged ? 1 : 0;
+      out.ik_error(b, arm) = r.position_error;
+    }
+  };
+  const Eigen::Index half = num_solves / 2;
+  if (fork_join && num_solves >= 2) {
+    fork_join([&] { solve(0, half); }, [&] { solve(half, num_solves); });
+  } else {
+    solve(0, num_solves);
+  }
+
   Eigen::Matrix<double, 2, 3> p;
   std::array<Eigen::Matrix<double, 2, 3>, 3> p_hist;
   Eigen::Matrix<double, 5, 1> pos_values;
   Eigen::Matrix<double, 5, 6> pos_grad;
   Eigen::Matrix<double, kNumTerms, kBimanualActionDim> term_grad;
   for (Eigen::Index b = 0; b < B; ++b) {
-    const Eigen::Index hb = broadcast_row(history, b), jb = broadcast_row(joints, b);
+    const Eigen::Index hb = broadcast_row(history, b);
     const Eigen::Matrix<double, 1, kBimanualActionDim> a = action.row(b);
     for (int arm = 0; arm < 2; ++arm) {
       p.row(arm) = a.segment<3>(8 * arm);
@@ -192,19 +218,9 @@ void CoordinationEnergy::evaluate(const Eigen::Ref<const RowMatrixXd>& action,
       if (hand_mode) term_grad.row(kEndEffector) = -2.0 * hand_hinge * hand_grad.transpose();
     }
 
-    // Joint term: IK of both arms from the current joints.
+    // Joint term, second pass: the IK solutions of the first.
     Eigen::VectorXd j[2];
-    Eigen::Vector4d q_unit[2];
-    double q_norm[2];
-    for (int arm = 0; arm < 2; ++arm) {
-      const Eigen::Isometry3d T = target_pose(a.data() + 8 * arm, q_unit[arm], q_norm[arm]);
-      const Eigen::VectorXd j0 = joints.row(jb).segment<kArmJoints>(kArmJoints * arm).transpose();
-      const kinematics::IkResult r = chains[arm]->ik(T, j0, ik_opt);
-      j[arm] = r.q;
-      out.joints.row(b).segment<kArmJoints>(kArmJoints * arm) = r.q.transpose();
-      out.ik_converged(b, arm) = r.converged ? 1 : 0;
-      out.ik_error(b, arm) = r.position_error;
-    }
+    for (int arm = 0; arm < 2; ++arm) j[arm] = out.joints.row(b).segment<kArmJoints>(kArmJoints * arm).transpose();
     Eigen::VectorXd grad_j[2];
     double hinge = 0.0;
     if (!link_mode) {
@@ -228,7 +244,8 @@ void CoordinationEnergy::evaluate(const Eigen::Ref<const RowMatrixXd>& action,
     if (want_grad && hinge > 0.0)
       for (int arm = 0; arm < 2; ++arm) {
         Eigen::Matrix<double, 8, 1> g_arm = Eigen::Matrix<double, 8, 1>::Zero();
-        backprop_through_ik(*chains[arm], j[arm], grad_j[arm], q_unit[arm], q_norm[arm], params_.pinv_damping,
+        const size_t i = static_cast<size_t>(2 * b + arm);
+        backprop_through_ik(*chains[arm], j[arm], grad_j[arm], q_unit[i], q_norm[i], params_.pinv_damping,
                             g_arm.data());
         term_grad.block<1, 8>(kJoint, 8 * arm) = g_arm.transpose();
       }

@@ -29,6 +29,7 @@
 /// E_coord = lam Σ_k w_k E_k with w held constant (stop-gradient) for the gradient.
 #include <Eigen/Core>
 #include <array>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -140,9 +141,17 @@ class CoordinationEnergy {
   const std::shared_ptr<const kinematics::Chain>& right_chain() const { return right_; }
   const std::shared_ptr<const nn::Network>& weight_network() const { return net_; }
 
+  /// Runs main() here and side() possibly concurrently, returning when both have finished
+  /// (denoise::Field::fork_join). Empty: main() then side().
+  using ForkJoin = std::function<void(const std::function<void()>& main, const std::function<void()>& side)>;
+
   /// action: B×16; history: B×48 or 1×48 (broadcast); joints: B×14 or 1×14 (broadcast).
+  /// fork_join: the joint term's 2B IK solves ((row, arm) pairs in that order) are split in two
+  /// halves, the second run as side() (e.g. on a composed field's helper thread, as GuidedField
+  /// does). Every solve is independent, so the result is bit-identical with or without it.
   void evaluate(const Eigen::Ref<const RowMatrixXd>& action, const Eigen::Ref<const RowMatrixXd>& history,
-                const Eigen::Ref<const RowMatrixXd>& joints, GradientMode gradient, CoordinationEval& out) const;
+                const Eigen::Ref<const RowMatrixXd>& joints, GradientMode gradient, CoordinationEval& out,
+                const ForkJoin& fork_join = ForkJoin()) const;
 
   /// Adaptive weights only: B×6 (history as in evaluate).
   RowMatrixXd weights(const Eigen::Ref<const RowMatrixXd>& action, const Eigen::Ref<const RowMatrixXd>& history) const;

@@ -31,8 +31,8 @@ bool GammaSchedule::learned_only() const {
 }
 
 GuidedField::GuidedField(denoise::FieldPtr composed, std::shared_ptr<const CoordinationEnergy> energy,
-                         const BimanualCodec& codec, const GammaSchedule& gamma)
-    : composed_(std::move(composed)), energy_(std::move(energy)), codec_(codec), gamma_(gamma) {
+                         const BimanualCodec& codec, const GammaSchedule& gamma, bool split_ik)
+    : composed_(std::move(composed)), energy_(std::move(energy)), codec_(codec), gamma_(gamma), split_ik_(split_ik) {
   require(composed_ != nullptr, "composed", "expected a field, got None");
   require(energy_ != nullptr, "energy", "expected a coordination energy, got None");
   require(composed_->dim() == 2 * kInternalDim, "composed",
@@ -55,9 +55,15 @@ void GuidedField::evaluate(const Eigen::Ref<const RowMatrixXd>& x, double s, con
   const RowMatrixXd action = codec_.decode(out.x1_hat);
   CoordinationEval ev;
   const bool unit = gamma_.learned_only();
+  // The IK solves of the joint term split over the composed field's helper thread, if it has one.
+  const CoordinationEnergy::ForkJoin on_composed = [this](const std::function<void()>& main,
+                                                          const std::function<void()>& side) {
+    composed_->fork_join(main, side);
+  };
   energy_->evaluate(action, cond.middleCols(composed_cond_dim_, kHistoryDim),
                     cond.middleCols(composed_cond_dim_ + kHistoryDim, kJointsDim),
-                    unit ? GradientMode::total : GradientMode::per_term, ev);
+                    unit ? GradientMode::total : GradientMode::per_term, ev,
+                    split_ik_ ? on_composed : CoordinationEnergy::ForkJoin());
   if (!unit) {  // Σ_k (lam w_k + β_k) ∇E_k
     const double lam = energy_->params().lam;
     for (Eigen::Index b = 0; b < ev.grad.rows(); ++b) {

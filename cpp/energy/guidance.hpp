@@ -49,15 +49,22 @@ struct GammaSchedule {
 class GuidedField : public denoise::Field {
  public:
   /// composed: dim 20 (e.g. ea::compose::ComposedField); energy: E_coord; codec: maps x ↔ a.
+  /// split_ik: the energy's IK solves are split over composed->fork_join() (the composed field's
+  /// helper thread, if it has one; bit-identical either way); false: all on the calling thread.
   GuidedField(denoise::FieldPtr composed, std::shared_ptr<const CoordinationEnergy> energy,
-              const BimanualCodec& codec, const GammaSchedule& gamma);
+              const BimanualCodec& codec, const GammaSchedule& gamma, bool split_ik = true);
 
   int dim() const override { return 20; }
   int cond_dim() const override { return composed_cond_dim_ + kContextDim; }
   void evaluate(const Eigen::Ref<const RowMatrixXd>& x, double s, const Eigen::Ref<const RowMatrixXd>& cond,
                 bool use_condition, denoise::FieldEval& out) const override;
 
+  /// Forwards to the composed field (its helper thread, if it has one).
+  void fork_join(const std::function<void()>& main, const std::function<void()>& side) const override {
+    composed_->fork_join(main, side);
+  }
   int composed_cond_dim() const { return composed_cond_dim_; }
+  bool split_ik() const { return split_ik_; }
   const GammaSchedule& gamma() const { return gamma_; }
   const denoise::FieldPtr& composed() const { return composed_; }
   const std::shared_ptr<const CoordinationEnergy>& energy() const { return energy_; }
@@ -69,6 +76,7 @@ class GuidedField : public denoise::Field {
   BimanualCodec codec_;
   GammaSchedule gamma_;
   int composed_cond_dim_;
+  bool split_ik_ = true;
 };
 
 }  // namespace ea::energy

@@ -403,10 +403,14 @@ class GuidedField(FieldMixin, _e.GuidedField):
         energy: :class:`CoordinationEnergy`.
         codec: :class:`energyaction.action.BimanualCodec` (default layout if None).
         gamma: :class:`GammaSchedule` (default if None).
+        split_ik: the coordination energy's IK solves (2 per candidate) are split in halves, the
+            second run on the composed field's helper thread when it has one (a
+            :class:`~energyaction.compose.ComposedField` with ``parallel`` on; the same thread and
+            back-off, no second thread); bit-identical either way. False: all on the caller.
     """
 
     def __init__(self, composed, energy: CoordinationEnergy, codec: Optional[BimanualCodec] = None,
-                 gamma: Optional[GammaSchedule] = None):
+                 gamma: Optional[GammaSchedule] = None, split_ik: bool = True):
         if composed is None:
             raise ValueError("composed: expected a field, got None")
         if not isinstance(energy, CoordinationEnergy):
@@ -417,7 +421,9 @@ class GuidedField(FieldMixin, _e.GuidedField):
         gamma = GammaSchedule() if gamma is None else gamma
         if not isinstance(gamma, GammaSchedule):
             raise ValueError(f"gamma: expected a GammaSchedule, got {type(gamma).__name__}")
-        super().__init__(as_field(composed), energy._c, codec._c, gamma)
+        if not isinstance(split_ik, (bool, np.bool_)):
+            raise ValueError(f"split_ik: expected a bool, got {split_ik!r}")
+        super().__init__(as_field(composed), energy._c, codec._c, gamma, bool(split_ik))
         self._energy = energy
         self._codec = codec
         self._gamma = gamma

@@ -1,6 +1,9 @@
 // GuidedField: gamma schedule, exact composition at gamma = 0, guidance lowers E_coord.
 #include <gtest/gtest.h>
 
+#include <functional>
+#include <thread>
+
 #include "denoise/sampler.hpp"
 #include "energy/guidance.hpp"
 #include "test_energy_fixtures.hpp"
@@ -206,4 +209,71 @@ TEST(EnergyGuidance, FixedHandClearanceWeightPushesTheHandsApart) {
   } catch (const std::invalid_argument& e) {
     EXPECT_EQ(std::string(e.what()).rfind("fixed_weights:", 0), 0u) << e.what();
   }
+}
+
+namespace {
+
+/// Forwards to a wrapped field; fork_join runs side() on a thread of its own and counts the calls.
+class ForkJoinProbe : public ea::denoise::Field {
+ public:
+  explicit ForkJoinProbe(ea::denoise::FieldPtr inner) : inner_(std::move(inner)) {}
+  int dim() const override { return inner_->dim(); }
+  int cond_dim() const override { return inner_->cond_dim(); }
+  void evaluate(const Eigen::Ref<const RowMatrixXd>& x, double s, const Eigen::Ref<const RowMatrixXd>& cond,
+                bool use_condition, ea::denoise::FieldEval& out) const override {
+    inner_->evaluate(x, s, cond, use_condition, out);
+  }
+  void fork_join(const std::function<void()>& main, const std::function<void()>& side) const override {
+    ++calls;
+    std::thread t(side);
+    main();
+    t.join();
+  }
+  mutable int calls = 0;
+
+ private:
+  ea::denoise::FieldPtr inner_;
+};
+
+}  // namespace
+
+TEST(EnergyGuidance, IkSolvesSplitOverTheComposedFieldsForkJoinBitIdentically) {
+  const Scene sc({0.5, 0.05, 0.3}, {0.5, -0.05, 0.3}, {0, -0.05, 0}, {0, 0.05, 0});
+  CoordinationParams p;
+  p.d_joint = 2.0;  // the joint term (gradient through the IK) is active
+  auto E = std::make_shared<const CoordinationEnergy>(p, sc.left, sc.right);
+  // The energy alone: the same result with the second half of the solves on another thread.
+  const CoordinationEnergy::ForkJoin threaded = [](const std::function<void()>& main, const std::function<void()>& side) {
+    std::thread t(side);
+    main();
+    t.join();
+  };
+  for (int B : {1, 2, 7}) {
+    const RowMatrixXd x = ea::denoise::standard_normal(B, 20, 3 + B) * 0.3;
+    const RowMatrixXd a = sc.codec.decode(x), ctx = sc.context(B);
+    CoordinationEval seq, par;
+    E->evaluate(a, ctx.middleCols(4, 48), ctx.middleCols(52, 14), GradientMode::per_term, seq);
+    E->evaluate(a, ctx.middleCols(4, 48), ctx.middleCols(52, 14), GradientMode::per_term, par, threaded);
+    EXPECT_EQ(seq.energy, par.energy);
+    EXPECT_EQ(seq.terms, par.terms);
+    EXPECT_EQ(seq.grad, par.grad);
+    EXPECT_EQ(seq.term_grads, par.term_grads);
+    EXPECT_EQ(seq.joints, par.joints);
+    EXPECT_TRUE((seq.ik_converged == par.ik_converged).all());
+    EXPECT_EQ(seq.ik_error, par.ik_error);
+  }
+  // GuidedField hands the split to its composed field's fork_join, once per guided evaluation.
+  auto probe = std::make_shared<const ForkJoinProbe>(sc.composed);
+  const GuidedField plain(sc.composed, E, sc.codec, GammaSchedule());
+  const GuidedField probed(probe, E, sc.codec, GammaSchedule());
+  const int B = 6;
+  const RowMatrixXd x0 = ea::denoise::standard_normal(B, 20, 5);
+  const auto r_plain = ea::denoise::sample_flow(plain, x0, sc.context(B), 5);
+  const auto r_probed = ea::denoise::sample_flow(probed, x0, sc.context(B), 5);
+  EXPECT_EQ(r_plain.samples, r_probed.samples);
+  EXPECT_EQ(probe->calls, 4);  // 5 Euler steps, gamma(0) = 0 at the first
+  int forwarded = 0;
+  probed.fork_join([&] { ++forwarded; }, [&] { ++forwarded; });
+  EXPECT_EQ(forwarded, 2);
+  EXPECT_EQ(probe->calls, 5);  // GuidedField::fork_join forwards to the composed field
 }

@@ -177,3 +177,45 @@ def test_staged_prior_splits_the_prior_network_and_stays_bit_identical(rng):
         np.testing.assert_array_equal(a, b)
         np.testing.assert_array_equal(a, D.sample_flow(ComposedField(left, right, prior, parallel=True), 5,
                                                        x0=x0, cond=cond).samples)
+
+
+def test_guided_field_splits_its_ik_over_the_composed_helper_bit_identically(policies, rng):
+    """GuidedField runs half of the coordination energy's IK solves as a side task on the composed
+    field's helper thread (Field.fork_join): bit-identical samples. (That the side tasks reach the
+    helper is checked in C++, tests/cpp/test_energy_guidance.cpp: here the back-off may keep them
+    on the caller when the other core is busy.)"""
+    from energyaction import energy, kinematics
+
+    left, right, prior = policies
+    hands = energy.CoordinationParams(d_joint=2.0, ee_mode="hand_capsules")   # joint term (IK gradient) active
+    coord = energy.CoordinationEnergy(hands)
+    gamma = energy.GammaSchedule(gamma_max=0.5, fixed_weights=(0, 0, 0, 0, 10.0, 0))
+    home = np.concatenate([kinematics.panda("left").forward(kinematics.HOME_Q)[:3, 3], [1, 0, 0, 0, 1]])
+    history = np.tile(np.concatenate([home, home * [1, -1, 1, 1, 1, 1, 1, 1]]), 3)
+    joints = np.tile(kinematics.HOME_Q, 2)
+    inputs = {batch: (rng.standard_normal((batch, 20)),
+                      energy.guided_condition(rng.standard_normal((batch, 11)), history, joints))
+              for batch in (1, 3, 16)}
+    samples, helped = {}, {}
+    for parallel in (False, True):
+        composed = ComposedField(left, right, prior, parallel=parallel)
+        guided = energy.GuidedField(composed, coord, gamma=gamma)
+        for batch, (x0, cond) in inputs.items():
+            before = composed.helper_evaluations
+            samples[parallel, batch] = D.sample_flow(guided, 5, x0=x0, cond=cond).samples
+            helped[parallel, batch] = composed.helper_evaluations - before
+    for batch in inputs:
+        np.testing.assert_array_equal(samples[False, batch], samples[True, batch])
+        assert helped[False, batch] == 0
+        # 5 Euler steps: at most 5 right-arm evaluations plus the IK halves of the 4 guided steps
+        # (gamma(0) = 0), fewer where the back-off ran them here
+        assert 0 <= helped[True, batch] <= 9, helped
+    composed = ComposedField(left, right, prior, parallel=True)
+    serial_ik = energy.GuidedField(composed, coord, gamma=gamma, split_ik=False)
+    assert not serial_ik.split_ik and energy.GuidedField(composed, coord).split_ik
+    x0, cond = inputs[3]
+    before = composed.helper_evaluations
+    np.testing.assert_array_equal(D.sample_flow(serial_ik, 5, x0=x0, cond=cond).samples, samples[False, 3])
+    assert composed.helper_evaluations - before <= 5          # right-arm evaluations only
+    with pytest.raises(ValueError, match=r"^split_ik: expected a bool"):
+        energy.GuidedField(composed, coord, split_ik="yes")
