@@ -122,11 +122,15 @@ def per_action(fn, B, repeat=5):
 
 def bench_sampling(rng):
     left, right, comp = make_policies()
+    prior = comp.prior
     codec = action.BimanualCodec()
     coord = energy.CoordinationEnergy()
     total = energy.TotalEnergy(energy.CompositionalEnergy(left, right), coord, codec)
-    guided = energy.GuidedField(comp, coord, codec)
-    guided_serial_ik = energy.GuidedField(comp, coord, codec, split_ik=False)   # same-run baseline
+    # each variant over a composed field of its own: the helper's back-off state is per composed
+    # field, so one variant's unhelpful hand-offs do not switch off the next one's helper
+    guided = energy.GuidedField(compose.ComposedField(left, right, prior=prior), coord, codec)
+    # same-run baseline: the IK on the caller
+    guided_serial_ik = energy.GuidedField(compose.ComposedField(left, right, prior=prior), coord, codec, split_ik=False)
     home = np.concatenate([kinematics.HOME_Q, kinematics.HOME_Q])
     print("== composed (+guided) action, 5 flow steps, 5 networks (256 x 4) per step (us per action)")
     # thresholds from 64 observations (50th / 90th percentile of the initial-step energy)
