@@ -31,6 +31,7 @@ built in a temporary folder next to ``out`` and renamed into place (no half-writ
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import shutil
@@ -77,14 +78,35 @@ def _video_codec():
     raise ValueError("cameras: this PyAV build has no AV1 or H.264 encoder")
 
 
+@contextlib.contextmanager
+def _calling_thread_scheduling_kept():
+    """Restores the calling thread's scheduling policy, priority and CPU affinity on exit.
+
+    SVT-AV1 (PyAV's AV1 encoder) run as root switches the thread that opens the encoder to
+    SCHED_FIFO priority 99; every thread and process it starts afterwards inherits that, and a
+    real-time busy thread can then starve the rest of the machine for good. Exporting a dataset
+    must not change how the caller's process is scheduled."""
+    if not hasattr(os, "sched_getscheduler"):  # not Linux: nothing to keep
+        yield
+        return
+    policy, param, cpus = os.sched_getscheduler(0), os.sched_getparam(0), os.sched_getaffinity(0)
+    try:
+        yield
+    finally:
+        if (os.sched_getscheduler(0), os.sched_getparam(0)) != (policy, param):
+            os.sched_setscheduler(0, policy, param)
+        if os.sched_getaffinity(0) != cpus:
+            os.sched_setaffinity(0, cpus)
+
+
 def _encode_video(frames: np.ndarray, path: Path, fps: int, codec: str, pix_fmt: str) -> None:
-    """(T, H, W, 3) uint8 RGB frames → ``path`` (mp4)."""
+    """(T, H, W, 3) uint8 RGB frames → ``path`` (mp4); the caller's scheduling is left as it was."""
     import av
     t, h, w, _ = frames.shape
     if h % 2 or w % 2:
         raise ValueError(f"cameras: video frames need even sizes for {pix_fmt}, got {h}x{w}")
     path.parent.mkdir(parents=True, exist_ok=True)
-    with av.open(str(path), "w") as container:
+    with _calling_thread_scheduling_kept(), av.open(str(path), "w") as container:
         stream = container.add_stream(codec, rate=int(fps))
         stream.width, stream.height, stream.pix_fmt = w, h, pix_fmt
         if codec == "libsvtav1":

@@ -1,5 +1,6 @@
 """Datasets others read: robomimic's conventions in the demo HDF5, and the LeRobot export."""
 import json
+import os
 
 import h5py
 import numpy as np
@@ -83,12 +84,23 @@ def test_export_lerobot_layout(demos, tmp_path):
     assert cli.main(["export", "--format", "lerobot", "--demos", str(demos), "--out", str(out)]) == 2  # exists
 
 
+def _scheduling():
+    """(policy, priority, CPUs) of the calling thread, or None off Linux."""
+    if not hasattr(os, "sched_getscheduler"):
+        return None
+    return os.sched_getscheduler(0), os.sched_getparam(0).sched_priority, frozenset(os.sched_getaffinity(0))
+
+
 def test_export_lerobot_camera_videos(tmp_path):
     pytest.importorskip("pyarrow")
     av = pytest.importorskip("av")
     from energyaction.export import export_lerobot
     src = _camera_demos(tmp_path / "cams.h5")
+    scheduling = _scheduling()
     info = export_lerobot([src], tmp_path / "ds", fps=2)
+    # SVT-AV1 run as root makes the encoding thread SCHED_FIFO 99; the export undoes it (a real-time
+    # test process once starved a later test's child processes for good)
+    assert _scheduling() == scheduling
     key = "observation.images.front"
     assert info["features"][key]["dtype"] == "video" and info["features"][key]["shape"] == [32, 32, 3]
     assert info["total_videos"] == 2
