@@ -69,6 +69,8 @@ NAMESPACE = "energyaction"
 WORKSPACE = np.array([[-0.1, 1.0], [-0.8, 0.8], [-0.02, 0.8]])
 #: Bound (m) of every position in the observation space (objects that fell off the table included).
 POSITION_LIMIT = 5.0
+#: Margin (m) of the declared finger-opening bounds beyond the fingers' [0, 0.08] m range.
+FINGER_OPENING_MARGIN = 0.04
 #: Depth images are clipped to this range (m).
 DEPTH_LIMIT = 10.0
 #: Action bounds (m) for the keypose positions.
@@ -149,13 +151,15 @@ class TaskEnv(gym.Env):
 
         n_tasks = max(len(task_registry.names()), self.task.task_id + 1)
         # Finite bounds: positions within +-POSITION_LIMIT m, unit rotation entries, sizes <= 2 m,
-        # joints within +-4 rad, finger opening <= 0.1 m.
+        # joints within +-4 rad, finger opening in [-0.04, 0.12] m: Bullet's joint limits are soft, and
+        # fingers wedged against a table or the other arm (random actions do that) pass their
+        # [0, 0.08] m range by millimetres to centimetres (-15 mm seen).
         slot_lo = np.concatenate([np.full(3, -POSITION_LIMIT), -np.ones(6), np.zeros(3), np.zeros(SLOT_FEATURES - 12)])
         slot_hi = np.concatenate([np.full(3, POSITION_LIMIT), np.ones(6), np.full(3, 2.0), np.ones(SLOT_FEATURES - 12)])
         pose_lo = np.concatenate([np.full(3, -POSITION_LIMIT), -np.ones(4), [0.0]])
         pose_hi = np.concatenate([np.full(3, POSITION_LIMIT), np.ones(4), [1.0]])
-        prop_lo = np.concatenate([pose_lo, np.full(7, -4.0), [0.0]])
-        prop_hi = np.concatenate([pose_hi, np.full(7, 4.0), [0.1]])
+        prop_lo = np.concatenate([pose_lo, np.full(7, -4.0), [-FINGER_OPENING_MARGIN]])
+        prop_hi = np.concatenate([pose_hi, np.full(7, 4.0), [0.08 + FINGER_OPENING_MARGIN]])
         f32 = np.float32
         obs = {
             "object_slots": spaces.Box(np.tile(slot_lo, (NUM_SLOTS, 1)).astype(f32),

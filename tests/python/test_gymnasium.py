@@ -33,6 +33,23 @@ def test_gym_make_with_env_checker_and_spec():
     env.close()
 
 
+def test_observations_stay_in_the_space_when_fingers_are_wedged():
+    # Random actions (the env checker's) can drive a gripper into the other arm and the table: Bullet's
+    # soft joint limits then let the finger opening leave [0, 0.08] m (episode 221: 0.085 m, then
+    # -0.015 m). The declared space covers that; it once made the env checker fail at random.
+    env = gym.make("energyaction/push_button-v0", obs_mode="state", disable_env_checker=True)
+    env.action_space.seed(221)
+    obs, _ = env.reset(seed=221)
+    openings = []
+    for _ in range(4):
+        obs, *_ = env.step(env.action_space.sample())
+        assert obs in env.observation_space
+        openings.append(obs["proprio"][:, 15])
+    openings = np.array(openings)
+    assert openings.min() < 0.0 and openings.max() > 0.08, openings  # the episode still wedges the fingers
+    env.close()
+
+
 def test_normalized_actions_map_onto_keyposes():
     rng = np.random.default_rng(0)
     k = envs.KEYPOSE_LOW + rng.random((5, 16)) * (envs.KEYPOSE_HIGH - envs.KEYPOSE_LOW)
