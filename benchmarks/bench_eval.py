@@ -12,12 +12,14 @@ coordinated_push_box and reports, per task:
   the benchmark's thread, the expert's own planning excluded), and of the whole expert episode;
 - physics steps per keypose and CPU µs per physics step.
 
-Baseline in the same run (``--baseline``, on by default): the same episodes under the reference
-executor and physics settings (``energyaction.sim.REFERENCE_EXECUTOR`` / ``REFERENCE_SCENE``: the
-settings before the throughput work); the ratio is throughput / reference throughput.
-``--profile FILE`` writes a cProfile of the default configuration (sorted by cumulative time).
+``--physics NAME`` picks the measured preset (``energyaction.sim.PHYSICS_PRESETS``: ``default``,
+``fast``, ``reference``), ``--set exec.NAME=VALUE`` / ``scene.NAME=VALUE`` overrides single options.
+Baselines in the same run (unless ``--no-baseline``): the same episodes under the ``reference``
+preset (the settings before the throughput work; the ratio against it is the issue's figure) and,
+when another preset is measured, under ``default``. ``--profile FILE`` writes a cProfile of the
+measured configuration (sorted by cumulative time).
 
-    python benchmarks/bench_eval.py [--seeds 25] [--tasks a,b] [--no-baseline] [--profile prof.txt]
+    python benchmarks/bench_eval.py [--seeds 25] [--tasks a,b] [--physics fast] [--no-baseline] [--profile prof.txt]
 
 (installed package; EA_BENCH_DEV=1: development tree; BENCH_QUICK=1: one seed of one task.)
 """
@@ -38,17 +40,6 @@ from energyaction import tasks
 DEMO_TASKS = ("dual_push_buttons", "coordinated_lift_ball", "coordinated_push_box")
 
 
-def _reference_config():
-    """(scene options, executor overrides) of the reference settings, or None on a core without them."""
-    from energyaction import sim
-
-    scene = getattr(sim, "REFERENCE_SCENE", None)
-    executor = getattr(sim, "REFERENCE_EXECUTOR", None)
-    if scene is None or executor is None:
-        return None
-    return dict(scene), dict(executor)
-
-
 def parse_overrides(items):
     """``--set`` items ``exec.NAME=VALUE`` / ``scene.NAME=VALUE`` -> (scene options, executor options)."""
     scene, executor = {}, {}
@@ -62,14 +53,11 @@ def parse_overrides(items):
     return scene, executor
 
 
-def make_task(name: str, config):
-    """A task instance; ``config`` = (scene options, executor overrides) or None for the defaults."""
-    if config is None:
-        return tasks.make(name, seed=0)
-    scene, executor = config
-    task = tasks.make(name, seed=0, scene_options=scene)
-    task.executor = {**executor, **type(task).executor}
-    return task
+def make_task(name: str, physics: str = "default", overrides=None):
+    """A task instance under the physics preset ``physics`` (``sim.PHYSICS_PRESETS``) with
+    ``overrides`` = (scene options, executor options) on top, or None."""
+    scene, executor = overrides if overrides is not None else ({}, {})
+    return tasks.make(name, seed=0, physics=physics, scene_options=scene or None, executor_options=executor or None)
 
 
 def run_task(task, seeds):
@@ -128,8 +116,10 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=25)
     ap.add_argument("--tasks", default=",".join(DEMO_TASKS))
     ap.add_argument("--no-baseline", action="store_true", help="skip the reference configuration")
+    ap.add_argument("--physics", default="default",
+                    help="physics preset measured (energyaction.sim.PHYSICS_PRESETS: default, fast, reference)")
     ap.add_argument("--set", action="append", default=[], metavar="exec.NAME=VALUE",
-                    help="override an executor (exec.) or physics (scene.) option of the default configuration")
+                    help="override an executor (exec.) or physics (scene.) option of the measured configuration")
     ap.add_argument("--profile", default="", help="write a cProfile (cumulative) of the default configuration here")
     args = ap.parse_args(argv)
     print(_bench.describe())
@@ -139,9 +129,11 @@ def main(argv=None) -> int:
     if _bench.QUICK:
         args.seeds, names = 1, names[:1]
     seeds = list(range(args.seeds))
-    ref = None if args.no_baseline else _reference_config()
-    if not args.no_baseline and ref is None:
-        print("reference configuration not available in this core (energyaction.sim.REFERENCE_*): baseline skipped")
+    overrides = parse_overrides(args.set) if args.set else None
+    label = args.physics + ("+set" if overrides else "")
+    # same-run baselines on the same seeds: the reference settings (before the throughput work) and,
+    # when another preset is measured, the default settings
+    baselines = [] if args.no_baseline else [b for b in ("default", "reference") if b != label]
     load0 = os.getloadavg()[0]
     print(f"experts on seeds 0..{args.seeds - 1}; CPU time of this thread (the machine is shared)")
     ratios = []
@@ -149,17 +141,17 @@ def main(argv=None) -> int:
     for name in names:
         if profiler:
             profiler.enable()
-        r_new = run_task(make_task(name, parse_overrides(args.set) if args.set else None), seeds)
+        r_new = run_task(make_task(name, args.physics, overrides), seeds)
         if profiler:
             profiler.disable()
-        epm_new = describe(name, "default", r_new, len(seeds))
-        if ref is not None:
-            r_ref = run_task(make_task(name, ref), seeds)
-            epm_ref = describe(name, "reference", r_ref, len(seeds))
-            ratios.append(epm_new / epm_ref)
-            print(f"  {name:22s} throughput ratio default / reference: {epm_new / epm_ref:.2f}x")
+        epm_new = describe(name, label, r_new, len(seeds))
+        for base in baselines:
+            epm_base = describe(name, base, run_task(make_task(name, base), seeds), len(seeds))
+            print(f"  {name:22s} throughput ratio {label} / {base}: {epm_new / epm_base:.2f}x")
+            if base == "reference":
+                ratios.append(epm_new / epm_base)
     if ratios:
-        print(f"evaluation throughput ratio (min over tasks): {min(ratios):.2f}x (goal >= 3x)")
+        print(f"evaluation throughput ratio {label} / reference (min over tasks): {min(ratios):.2f}x (goal >= 3x)")
     if profiler:
         s = io.StringIO()
         pstats.Stats(profiler, stream=s).sort_stats("cumulative").print_stats(40)

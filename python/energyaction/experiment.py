@@ -79,6 +79,9 @@ class ExperimentConfig:
     device: str = "auto"
     progress: bool = True
     max_keyposes: Optional[int] = None
+    #: Physics preset of the evaluation episodes (energyaction.sim.PHYSICS_PRESETS); cells of a
+    #: preset other than "default" are stored apart (eval/seed<s>_n<N>/physics-<name>/).
+    physics: str = "default"
     steps: Optional[int] = None          # fixed-step sampling steps (None: eval.methods.FLOW_STEPS / kind default)
     gamma_max: Optional[float] = GAMMA_MAX  # peak coordination guidance (energyaction.defaults)
     k_max: int = FLOW_STEPS["composed"]  # step cap of Algorithms 1-2 (energyaction.defaults)
@@ -116,6 +119,9 @@ class ExperimentConfig:
                 raise ValueError("backend: 'ray' needs the ray package: pip install '.[ray]' (or pip install ray)")
         elif self.ray_address:
             raise ValueError("ray_address: only used with backend='ray'")
+        from .sim import PHYSICS_PRESETS
+        if self.physics not in PHYSICS_PRESETS:
+            raise ValueError(f"physics: expected one of {', '.join(PHYSICS_PRESETS)}, got {self.physics!r}")
         artefact_store(self)   # fails early on a bad plug-in
 
     @property
@@ -232,7 +238,7 @@ def stage2_dir(cfg: ExperimentConfig, seed: int, n: int) -> Path:
 
 
 def eval_path(cfg: ExperimentConfig, seed: int, n: int, method: str, task: str) -> Path:
-    return Path(cfg.out) / eval_key(seed, n, method, task)
+    return Path(cfg.out) / eval_key(seed, n, method, task, cfg.physics)
 
 
 def run_stage1(cfg: ExperimentConfig, seed: int, kind: str, demo_files: Sequence[str]) -> Dict:
@@ -355,9 +361,11 @@ def artefact_store(cfg: ExperimentConfig):
     return load_store(cfg.store, cfg.out)
 
 
-def eval_key(seed: int, n: int, method: str, task: str) -> str:
-    """Store key of one evaluated cell (relative to ``cfg.out``)."""
-    return f"eval/seed{seed}_n{n}/{method}__{task}.json"
+def eval_key(seed: int, n: int, method: str, task: str, physics: str = "default") -> str:
+    """Store key of one evaluated cell (relative to ``cfg.out``); cells under a physics preset other
+    than "default" live in a folder of their own, next to the default cells of the same models."""
+    where = f"eval/seed{seed}_n{n}" + ("" if physics == "default" else f"/physics-{physics}")
+    return f"{where}/{method}__{task}.json"
 
 
 #: Test hook: "<unit key>@<marker file>" makes the first attempt of that unit's worker exit
@@ -385,6 +393,8 @@ def eval_signature(cfg: ExperimentConfig, method: str, task: str) -> str:
     from .modelset import SANDBOX_COORDINATION
     what = {"options": asdict(cfg.method_options()), "seeds": list(cfg.eval_seeds(task)), "method": method,
             "max_keyposes": cfg.max_keyposes, "kind": cfg.kind, "coordination": dict(SANDBOX_COORDINATION)}
+    if cfg.physics != "default":  # only then: the signatures of default cells stay what they were
+        what["physics"] = cfg.physics
     return hashlib.sha256(json.dumps(what, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
@@ -404,7 +414,7 @@ def run_eval_cell(cfg: ExperimentConfig, seed: int, n: int, method: str, task: s
     from .eval.methods import build_actor
     from .modelset import ModelSet
     from .eval.rollout import evaluate_actor, record_from_episodes
-    store, key = artefact_store(cfg), eval_key(seed, n, method, task)
+    store, key = artefact_store(cfg), eval_key(seed, n, method, task, cfg.physics)
     signature = eval_signature(cfg, method, task)
     cached = _read_eval_record(store, key, signature)
     if cached is not None:
@@ -413,7 +423,7 @@ def run_eval_cell(cfg: ExperimentConfig, seed: int, n: int, method: str, task: s
     t0 = time.perf_counter()
     models = ModelSet.load(stage2_dir(cfg, seed, n), kinds=method_kinds(method, cfg.kind))
     actor = build_actor(method, models, cfg.method_options())
-    make = lambda: make_env(task, max_keyposes=cfg.max_keyposes)  # noqa: E731
+    make = lambda: make_env(task, max_keyposes=cfg.max_keyposes, physics=cfg.physics)  # noqa: E731
     seeds = cfg.eval_seeds(task)
     if _fault_injected(key):   # die half-way through the cell, as a killed worker would
         evaluate_actor(make, actor, seeds[:max(1, len(seeds) // 2)])
@@ -515,7 +525,7 @@ def build_graph(cfg: ExperimentConfig):
         for n in cfg.demos:
             for m in cfg.methods:
                 for t in cfg.bimanual_tasks:
-                    g.add(Unit(eval_key(s, n, m, t), "eval", _unit_eval, (cfg, s, n, m, t),
+                    g.add(Unit(eval_key(s, n, m, t, cfg.physics), "eval", _unit_eval, (cfg, s, n, m, t),
                                deps=(f"stage2/seed{s}_n{n}",), resources=small,
                                cost_s=unit_cost_s(cfg, "eval", method=m, task=t)))
     return g.validate()
@@ -618,6 +628,8 @@ def run_experiment(cfg: ExperimentConfig, log: Callable[[str], None] = print, ti
     meta = {"config": asdict(cfg), "timings_s": timings, "collect": by_phase["collect"], "stage1": by_phase["stage1"],
             "stage2": [{k: v for k, v in s.items() if k != "config"} for s in by_phase["stage2"]],
             "backend": backend}
+    if cfg.physics != "default":
+        title = f"{title} (physics preset {cfg.physics!r})"
     return write_report(by_phase["eval"], cfg.out, meta=meta, title=title)
 
 
@@ -660,6 +672,9 @@ def add_arguments(p: argparse.ArgumentParser, defaults: Optional[ExperimentConfi
     p.add_argument("--eval-seed", type=int, default=d["eval_seed"],
                    help=f"base of the evaluation task seeds (default {d['eval_seed']}; tune on another value)")
     p.add_argument("--max-keyposes", type=int, default=d["max_keyposes"], help="episode horizon (default: task's)")
+    p.add_argument("--physics", default=d["physics"],
+                   help="physics preset of the evaluation episodes (energyaction.sim.PHYSICS_PRESETS: default, "
+                        "fast, reference; fast: ~3x the episodes per minute, for quick loops, not for reported tables)")
     p.add_argument("--steps", type=int, default=d["steps"], help="fixed-step sampling steps (default: flow 20 joint/independent, 50 composed)")
     p.add_argument("--gamma-max", type=float, default=d["gamma_max"], help=f"peak guidance (default {d['gamma_max']})")
     p.add_argument("--k-max", type=int, default=d["k_max"], help=f"step cap of Alg. 1/2 (default {d['k_max']})")
@@ -684,7 +699,7 @@ def config_from_args(args: argparse.Namespace, base: Optional[ExperimentConfig] 
               demos=args.demos, seeds=seeds, episodes=args.episodes, methods=args.methods,
               kind=args.kind, workers=args.workers, device=args.device,
               progress=not args.no_progress and (base.progress if base else True),
-              max_keyposes=args.max_keyposes, setup=args.setup, steps=args.steps, gamma_max=args.gamma_max,
+              max_keyposes=args.max_keyposes, physics=args.physics, setup=args.setup, steps=args.steps, gamma_max=args.gamma_max,
               k_max=args.k_max, k_min=args.k_min, prior_until=args.prior_until, ee_weight=args.ee_weight, eval_seed=args.eval_seed, backend=args.backend,
               ray_address=args.ray_address)
     for name in ("pretrain_demos", "pretrain_steps", "finetune_steps", "prior_steps", "joint_steps", "coord_steps",

@@ -207,6 +207,43 @@ _EXECUTOR_OPTIONS = (
 REFERENCE_EXECUTOR = {"stall_time": 0.0, "velocity_scale": 0.5, "uniform_path_timing": True}
 REFERENCE_SCENE: dict = {}
 
+#: Named physics settings of the simulated tasks: ``{name: {"scene": DualPandaScene options,
+#: "executor": execute_keyposes options}}``, chosen with ``tasks.make(..., physics=name)``,
+#: ``envs.make_env(..., physics=name)``, ``energyaction eval/experiment --physics name``.
+#:
+#: - ``"default"``: the settings every committed result, demonstration and test uses.
+#: - ``"fast"``: for quick research loops (evaluation sweeps, tuning), not for reported tables:
+#:   physics at 120 Hz instead of 240 Hz, 25 solver iterations instead of 50, and the arms moving
+#:   at the joint velocity limits instead of half of them. About 3-5x fewer physics steps per
+#:   keypose at ~0.7x the cost per step (benchmarks/bench_eval.py); on the demo's tasks the experts
+#:   and the trained policies keep their success and collision rates within the standard error
+#:   (README, "Evaluation throughput"). Outcomes are not bit-identical to ``"default"``.
+#: - ``"reference"``: the executor before the evaluation-throughput work (benchmarks' baseline).
+PHYSICS_PRESETS: Dict[str, Dict[str, dict]] = {
+    "default": {"scene": {}, "executor": {}},
+    "fast": {"scene": {"time_step": 1.0 / 120.0, "solver_iterations": 25}, "executor": {"velocity_scale": 1.0}},
+    "reference": {"scene": REFERENCE_SCENE, "executor": REFERENCE_EXECUTOR},
+}
+
+
+def physics_preset(name: str) -> Tuple[dict, dict]:
+    """(DualPandaScene options, executor options) of the preset ``name`` (copies; see
+    :data:`PHYSICS_PRESETS`)."""
+    if not isinstance(name, str) or name not in PHYSICS_PRESETS:
+        raise ValueError(f"physics: expected one of {', '.join(PHYSICS_PRESETS)}, got {name!r}")
+    preset = PHYSICS_PRESETS[name]
+    return dict(preset["scene"]), dict(preset["executor"])
+
+
+def check_executor_options(options: dict, name: str = "executor_options") -> dict:
+    """``options`` (a dict of :meth:`DualPandaScene.execute_keyposes` options) after checking the keys."""
+    if not isinstance(options, dict):
+        raise ValueError(f"{name}: expected a dict of executor options, got {options!r}")
+    unknown = sorted(set(options) - set(_EXECUTOR_OPTIONS))
+    if unknown:
+        raise ValueError(f"{name}: unknown executor option(s) {unknown}; valid: {', '.join(_EXECUTOR_OPTIONS)}")
+    return dict(options)
+
 
 # ------------------------------------------------------------------ dual Panda
 #: One Panda of a :class:`DualPandaScene`: the C++ ``ea::sim::Arm`` bound as the API itself

@@ -172,9 +172,14 @@ def test_graph_of_a_study_and_dry_run(tmp_path, synthetic, capsys):
     assert len(again["units"]) == 15 and again["cached"] == 1
     # ... but not for other method options or evaluation seeds: that record is evaluated again.
     for other in (_cfg(tmp_path, "out", seeds=[0, 1], ee_weight=0.0), _cfg(tmp_path, "out", seeds=[0, 1], episodes=5),
-                  _cfg(tmp_path, "out", seeds=[0, 1], eval_seed=7)):
+                  _cfg(tmp_path, "out", seeds=[0, 1], eval_seed=7), _cfg(tmp_path, "out", seeds=[0, 1], physics="fast")):
         assert E.eval_signature(other, "independent", "synthetic_bimanual_pick") != sig
         assert E.plan(other, slots=2)["cached"] == 0
+    # Another physics preset's cells live beside the default ones (the same models, other folder).
+    assert E.eval_key(0, 2, "full", "t", "fast") == "eval/seed0_n2/physics-fast/full__t.json"
+    assert E.eval_key(0, 2, "full", "t") == E.eval_key(0, 2, "full", "t", "default") == "eval/seed0_n2/full__t.json"
+    with pytest.raises(ValueError, match="physics"):
+        _cfg(tmp_path, "x", physics="quick")
     assert E.main(["--tasks", "synthetic_bimanual_pick", "--unimanual-tasks", "synthetic_pick", "--demos", "2,4",
                    "--seeds", "2", "--episodes", "3", "--methods", "independent,full_alg1", "--out", cfg.out,
                    "--cache", cfg.cache, "--dry-run", "--workers", "2"]) == 0

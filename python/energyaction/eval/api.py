@@ -55,14 +55,15 @@ def evaluate(models_dir, methods: Sequence[str], tasks: Sequence[str], episodes:
              k_max: Optional[int] = None, learned_weights: bool = True, ee_weight: Optional[float] = None,
              k_min: Optional[int] = None, prior_until: Optional[float] = None,
              coordination: Optional[Mapping[str, float]] = None, max_keyposes: Optional[int] = None,
-             demos: Optional[int] = None, seed: Optional[int] = None, out=None, progress: bool = False,
+             physics: str = "default", demos: Optional[int] = None, seed: Optional[int] = None, out=None, progress: bool = False,
              title: str = "energyaction eval") -> Dict:
     """Evaluate ``methods`` (in this order) on ``tasks``; returns the report summary (``rows``,
     ``markdown``, ...) with ``records`` added, and writes the report into ``out`` when given
     (one JSON record per (method, task) too).
 
-    kind: arm kind of the methods without kinds in their name; demos / seed: table labels
-    (default: the folder's ``stage2.json``); the other options are :class:`MethodOptions`'."""
+    kind: arm kind of the methods without kinds in their name; physics: physics preset of the
+    episodes (``sim.PHYSICS_PRESETS``); demos / seed: table labels (default: the folder's
+    ``stage2.json``); the other options are :class:`MethodOptions`'."""
     from ..envs import make_env
     from ..methods import check_method
     from .rollout import evaluation_seeds
@@ -80,6 +81,8 @@ def evaluate(models_dir, methods: Sequence[str], tasks: Sequence[str], episodes:
         raise ValueError("tasks: expected at least one bimanual task")
     if int(episodes) < 1:
         raise ValueError(f"episodes: expected >= 1, got {episodes}")
+    from ..sim import physics_preset
+    physics_preset(physics)  # a clear error before any model is loaded
     labels = {t: demos_label(models_dir, t, demos) for t in tasks}
     train_seed = seed_label(models_dir, seed)
     options = MethodOptions(steps=steps, gamma_max=gamma_max, k_max=FLOW_STEPS["composed"] if k_max is None else k_max,
@@ -91,7 +94,7 @@ def evaluate(models_dir, methods: Sequence[str], tasks: Sequence[str], episodes:
         models = ModelSet.for_method(models_dir, method, kind, coordination=coordination)
         actor = build_actor(method, models, options)
         for task in tasks:
-            eps = evaluate_actor(lambda: make_env(task, max_keyposes=max_keyposes), actor,
+            eps = evaluate_actor(lambda: make_env(task, max_keyposes=max_keyposes, physics=physics), actor,
                                  evaluation_seeds(eval_seed, task, episodes), progress=progress,
                                  desc=f"{method} {task}")
             rec = record_from_episodes(method, task, labels[task], train_seed, eps)
@@ -100,7 +103,7 @@ def evaluate(models_dir, methods: Sequence[str], tasks: Sequence[str], episodes:
             records.append(rec)
     if out is not None:
         meta = {"models": str(models_dir), "coordination": coordination, "steps": steps, "gamma_max": gamma_max,
-                "methods": methods}
+                "methods": methods, "physics": physics}
         summary = dict(write_report(records, out, meta=meta, title=title, method_order=methods))
     else:
         rows = summarize(records, methods)

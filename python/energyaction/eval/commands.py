@@ -36,6 +36,9 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=None,
                    help="label: training seed of the models (default: from <models>/stage2.json)")
     p.add_argument("--max-keyposes", type=int, default=None, help="episode horizon (default: the task's)")
+    p.add_argument("--physics", default="default",
+                   help="physics preset of the episodes (energyaction.sim.PHYSICS_PRESETS: default, fast, reference; "
+                        "fast: ~3x the episodes per minute, for quick loops, not for reported tables)")
     p.add_argument("--steps", type=int, default=None,
                    help="fixed-step sampling steps (default: flow 20 joint/independent, 50 composed; else kind's)")
     p.add_argument("--gamma-max", type=float, default=GAMMA_MAX, help=f"peak coordination guidance (default {GAMMA_MAX})")
@@ -67,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
                        eval_seed=args.eval_seed, steps=args.steps, gamma_max=args.gamma_max, k_max=args.k_max,
                        learned_weights=not args.uniform_weights, coordination=coordination, ee_weight=args.ee_weight,
                        k_min=args.k_min, prior_until=args.prior_until,
-                       max_keyposes=args.max_keyposes, demos=args.demos, seed=args.seed, out=out,
+                       max_keyposes=args.max_keyposes, physics=args.physics, demos=args.demos, seed=args.seed, out=out,
                        progress=not args.no_progress)
     print(summary["markdown"])
     return 0

@@ -42,8 +42,7 @@ def _replay_path(task, snapshot, action: np.ndarray, cartesian: bool) -> Dict[st
     after = world.snapshot()
     try:
         world.restore(snapshot)
-        options = {"stop_on_failure": False, **task.executor, "cartesian": bool(cartesian),
-                   "record_every": REPLAY_RECORD_EVERY}
+        options = {**task.keypose_executor_options(cartesian), "record_every": REPLAY_RECORD_EVERY}
         r = world.execute_keyposes(action[None, :], **options)
         path = np.asarray(r.trajectory)
         if path.shape[0] == 0:

@@ -56,8 +56,10 @@ class SimTask(Task):
     ``_place(rng)`` (randomise), ``_slots()``, ``_expert()``, ``_success()``, ``_instruction()``.
 
     Args (besides Task's): grasp_assist: enable the scene's grasp assist (weld held objects; off
-    by default, the built-in experts do not use it). scene_options: DualPandaScene options
-    (physics settings, e.g. ``solver_iterations``) overriding the defaults (benchmarks).
+    by default, the built-in experts do not use it). physics: a named preset of physics and
+    executor settings (``sim.PHYSICS_PRESETS``: "default", "fast", "reference"). scene_options:
+    DualPandaScene options (physics settings, e.g. ``solver_iterations``) and executor_options:
+    ``execute_keyposes`` options (e.g. ``velocity_scale``), each overriding the preset's.
     """
 
     #: ExecutorOptions overrides for this task's keyposes.
@@ -66,12 +68,20 @@ class SimTask(Task):
     settle_steps: ClassVar[int] = 24
 
     def __init__(self, seed: int = 0, *, arm: Optional[str] = None, variation: Optional[int] = None,
-                 grasp_assist: bool = False, scene_options: Optional[Dict[str, object]] = None):
+                 grasp_assist: bool = False, physics: str = "default",
+                 scene_options: Optional[Dict[str, object]] = None,
+                 executor_options: Optional[Dict[str, object]] = None):
         from .. import sim
         self._sim = sim
         if scene_options is not None and not isinstance(scene_options, dict):
             raise ValueError(f"scene_options: expected a dict of DualPandaScene options, got {scene_options!r}")
-        self.world = sim.DualPandaScene(grasp_assist=bool(grasp_assist), **(scene_options or {}))
+        preset_scene, preset_executor = sim.physics_preset(physics)
+        #: Name of the physics preset (``sim.PHYSICS_PRESETS``).
+        self.physics = physics
+        #: Executor options of this instance (the preset's, then ``executor_options``); they override
+        #: the class's ``executor``.
+        self.executor_options = {**preset_executor, **sim.check_executor_options(executor_options or {})}
+        self.world = sim.DualPandaScene(grasp_assist=bool(grasp_assist), **{**preset_scene, **(scene_options or {})})
         self.scene = self.world.scene
         from ..kinematics import HOME_Q
         self._executor_ik = dict(num_restarts=8, position_tolerance=1e-4, orientation_tolerance=1e-3,
@@ -258,13 +268,17 @@ class SimTask(Task):
     def _current_keypose(self) -> np.ndarray:
         return np.concatenate([self.current_arm_pose("left"), self.current_arm_pose("right")])
 
+    def keypose_executor_options(self, cartesian: bool) -> Dict[str, object]:
+        """``execute_keyposes`` options of one keypose: the class's ``executor``, then this instance's
+        ``executor_options`` (physics preset and overrides)."""
+        return {"stop_on_failure": False, **self.executor, **self.executor_options, "cartesian": bool(cartesian)}
+
     def _execute(self, action: np.ndarray, cartesian: bool) -> Dict[str, object]:
         # Canonical world before every keypose: the outcome depends only on the physical state and
         # the action, not on probes made since the last keypose (see orient), so replaying the
         # recorded actions reproduces an episode bit for bit.
         self.world.restore(self.world.snapshot())
-        options = {"stop_on_failure": False, **self.executor, "cartesian": bool(cartesian)}
-        r = self.world.execute_keyposes(action[None, :], **options)
+        r = self.world.execute_keyposes(action[None, :], **self.keypose_executor_options(cartesian))
         return {"reached": bool(r.success), "why": ",".join(f"{a}:{s}" for a, s in zip(ARMS, r.status)),
                 "reached_left": bool(r.reached[0]), "reached_right": bool(r.reached[1]),
                 "duration": float(r.duration), "steps": int(r.steps),
