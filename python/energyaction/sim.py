@@ -212,12 +212,14 @@ REFERENCE_SCENE: dict = {}
 #: ``envs.make_env(..., physics=name)``, ``energyaction eval/experiment --physics name``.
 #:
 #: - ``"default"``: the settings every committed result, demonstration and test uses.
-#: - ``"fast"``: for quick research loops (evaluation sweeps, tuning), not for reported tables:
-#:   physics at 120 Hz instead of 240 Hz, 25 solver iterations instead of 50, and the arms moving
-#:   at the joint velocity limits instead of half of them. About 3-5x fewer physics steps per
-#:   keypose at ~0.7x the cost per step (benchmarks/bench_eval.py); on the demo's tasks the experts
-#:   and the trained policies keep their success and collision rates within the standard error
-#:   (README, "Evaluation throughput"). Outcomes are not bit-identical to ``"default"``.
+#: - ``"fast"``: for quick evaluation loops on the bimanual tasks (sweeps, tuning, smoke tests),
+#:   not for reported tables or for collecting demonstrations: physics at 120 Hz instead of 240 Hz,
+#:   25 solver iterations instead of 50, and the arms moving at the joint velocity limits instead
+#:   of half of them (3-4x fewer physics steps per keypose on the demo's tasks, each cheaper).
+#:   Outcomes are not bit-identical to ``"default"``; measured (docs/results/README.md, "Physics
+#:   presets"): trained policies on the demo's tasks keep their success rates within the standard
+#:   error with the same outcome on 96-100 % of the episodes; the experts of the 13 bimanual tasks
+#:   stay >= 90 % on 20 seeds, but unimanual slide_block_to_target falls to 30 % (push_box 90 %).
 #: - ``"reference"``: the executor before the evaluation-throughput work (benchmarks' baseline).
 PHYSICS_PRESETS: Dict[str, Dict[str, dict]] = {
     "default": {"scene": {}, "executor": {}},

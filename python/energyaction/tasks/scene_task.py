@@ -58,8 +58,9 @@ class SimTask(Task):
     Args (besides Task's): grasp_assist: enable the scene's grasp assist (weld held objects; off
     by default, the built-in experts do not use it). physics: a named preset of physics and
     executor settings (``sim.PHYSICS_PRESETS``: "default", "fast", "reference"). scene_options:
-    DualPandaScene options (physics settings, e.g. ``solver_iterations``) and executor_options:
-    ``execute_keyposes`` options (e.g. ``velocity_scale``), each overriding the preset's.
+    DualPandaScene options (physics settings, e.g. ``solver_iterations``) overriding the preset's.
+    executor_options: ``execute_keyposes`` options (e.g. ``velocity_scale``); a keypose runs with
+    the preset's, then the task class's ``executor``, then these.
     """
 
     #: ExecutorOptions overrides for this task's keyposes.
@@ -75,12 +76,11 @@ class SimTask(Task):
         self._sim = sim
         if scene_options is not None and not isinstance(scene_options, dict):
             raise ValueError(f"scene_options: expected a dict of DualPandaScene options, got {scene_options!r}")
-        preset_scene, preset_executor = sim.physics_preset(physics)
+        preset_scene, self._preset_executor = sim.physics_preset(physics)
         #: Name of the physics preset (``sim.PHYSICS_PRESETS``).
         self.physics = physics
-        #: Executor options of this instance (the preset's, then ``executor_options``); they override
-        #: the class's ``executor``.
-        self.executor_options = {**preset_executor, **sim.check_executor_options(executor_options or {})}
+        #: Executor options given to this instance (over the preset's and the class's ``executor``).
+        self.executor_options = sim.check_executor_options(executor_options or {})
         self.world = sim.DualPandaScene(grasp_assist=bool(grasp_assist), **{**preset_scene, **(scene_options or {})})
         self.scene = self.world.scene
         from ..kinematics import HOME_Q
@@ -269,9 +269,10 @@ class SimTask(Task):
         return np.concatenate([self.current_arm_pose("left"), self.current_arm_pose("right")])
 
     def keypose_executor_options(self, cartesian: bool) -> Dict[str, object]:
-        """``execute_keyposes`` options of one keypose: the class's ``executor``, then this instance's
-        ``executor_options`` (physics preset and overrides)."""
-        return {"stop_on_failure": False, **self.executor, **self.executor_options, "cartesian": bool(cartesian)}
+        """``execute_keyposes`` options of one keypose: the physics preset's, then the class's
+        ``executor`` (what the task needs), then this instance's ``executor_options``."""
+        return {"stop_on_failure": False, **self._preset_executor, **self.executor, **self.executor_options,
+                "cartesian": bool(cartesian)}
 
     def _execute(self, action: np.ndarray, cartesian: bool) -> Dict[str, object]:
         # Canonical world before every keypose: the outcome depends only on the physical state and
