@@ -44,6 +44,11 @@ def test_fast_preset_runs_fewer_steps_and_overrides_stack():
         assert t.success()
         steps[t.physics] = sum(r["steps"] for r in reports)
     assert steps["fast"] < steps["default"] / 2.5, steps
+    for name in ("coordinated_lift_ball", "coordinated_push_box"):  # the other demo tasks' experts too
+        t = tasks.make(name, seed=3, physics="fast")
+        for s in t.expert():
+            t.step(s.action, cartesian=s.cartesian)
+        assert t.success(), name
     # the class's executor overrides stay; instance options (preset, then explicit) come on top
     t = tasks.make("dual_push_buttons", physics="fast", executor_options={"velocity_scale": 0.25},
                    scene_options={"solver_iterations": 40})
