@@ -56,7 +56,7 @@ from gymnasium import spaces
 
 from . import tasks as task_registry
 from .tasks import ACTION_DIM, HISTORY_LEN, NUM_SLOTS, SLOT_FEATURES, Task
-from .tasks.scene_task import CAMERAS
+from .tasks.scene_task import CAMERAS, SimTask
 
 __all__ = ["TaskEnv", "make_env", "OBS_MODES", "ACTION_MODES", "WORKSPACE", "register_envs", "env_id",
            "normalize_action", "denormalize_action"]
@@ -146,7 +146,6 @@ class TaskEnv(gym.Env):
             self.task: Task = task
         else:
             if physics != "default":  # tasks without the Bullet scene (no presets) keep working by default
-                from .tasks.scene_task import SimTask
                 if not issubclass(task_registry.task_class(task), SimTask):
                     raise ValueError(f"physics: task {task!r} has no Bullet scene; only 'default' applies, "
                                      f"got {physics!r}")

@@ -110,7 +110,11 @@ def test_cli_eval_command(study, tmp_path, capsys):
                      "--methods", "full", "--episodes", "1", "--d-ee", "0.001", "--d-joint", "0.001",
                      "--out", str(tmp_path / "ab"), "--no-progress"]) == 0
     meta = json.loads((tmp_path / "ab" / "results.json").read_text())["meta"]
-    assert meta["coordination"] == {"d_ee": 0.001, "d_joint": 0.001}
+    assert meta["coordination"] == {"d_ee": 0.001, "d_joint": 0.001} and meta["physics"] == "default"
+    # --physics reaches the environments (the synthetic tasks have no Bullet scene, so no presets)
+    assert cli.main(["eval", "--models", str(stage2_dir(cfg, 0, 10)), "--tasks", "synthetic_bimanual_pick",
+                     "--methods", "independent", "--episodes", "1", "--physics", "fast", "--no-progress"]) == 2
+    assert "physics: task 'synthetic_bimanual_pick' has no Bullet scene" in capsys.readouterr().err
 
 
 def test_a_registered_method_is_evaluated_end_to_end(study):

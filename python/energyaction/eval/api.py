@@ -55,8 +55,8 @@ def evaluate(models_dir, methods: Sequence[str], tasks: Sequence[str], episodes:
              k_max: Optional[int] = None, learned_weights: bool = True, ee_weight: Optional[float] = None,
              k_min: Optional[int] = None, prior_until: Optional[float] = None,
              coordination: Optional[Mapping[str, float]] = None, max_keyposes: Optional[int] = None,
-             physics: str = "default", demos: Optional[int] = None, seed: Optional[int] = None, out=None, progress: bool = False,
-             title: str = "energyaction eval") -> Dict:
+             physics: str = "default", demos: Optional[int] = None, seed: Optional[int] = None, out=None,
+             progress: bool = False, title: str = "energyaction eval") -> Dict:
     """Evaluate ``methods`` (in this order) on ``tasks``; returns the report summary (``rows``,
     ``markdown``, ...) with ``records`` added, and writes the report into ``out`` when given
     (one JSON record per (method, task) too).

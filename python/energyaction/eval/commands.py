@@ -55,14 +55,17 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--d-joint", type=float, default=None,
                    help="joint-space safety distance of E_joint, rad (default: energy module's, 0.12)")
     p.add_argument("--uniform-weights", action="store_true", help="uniform coordination weights (no trained MLP)")
-    p.add_argument("--out", default=None, help="output folder (default <models>/eval)")
+    p.add_argument("--out", default=None, help="output folder (default <models>/eval, <models>/eval-physics-<name> "
+                                                "for another --physics)")
     p.add_argument("--no-progress", action="store_true")
     return p
 
 
 def run(args: argparse.Namespace) -> int:
     from .api import evaluate
-    out = Path(args.out or Path(args.models) / "eval")
+    # records of another physics preset do not overwrite the default ones
+    default_out = "eval" if args.physics == "default" else f"eval-physics-{args.physics}"
+    out = Path(args.out or Path(args.models) / default_out)
     if not Path(args.models).is_dir():
         raise ValueError(f"--models: {args.models} is not a stage-2 folder (energyaction train --stage 2 --out ...)")
     coordination = {k: v for k, v in (("d_ee", args.d_ee), ("d_joint", args.d_joint)) if v is not None}
