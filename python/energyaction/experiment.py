@@ -28,6 +28,7 @@ import os
 import re
 import sys
 import time
+from collections import OrderedDict
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple
@@ -410,9 +411,32 @@ def _read_eval_record(store, key: str, signature: str) -> Optional[Dict]:
     return rec if isinstance(rec, dict) and rec.get("signature") == signature else None
 
 
+#: Models of the (seed, N) folders evaluated last in this process, by (folder, arm kinds, file stamps):
+#: a worker evaluates a folder's cells (methods x tasks) one after another, and loading and
+#: verifying the checkpoints cost about 0.3-0.7 s per cell. The C++ fields built from them give
+#: the same actions in every cell (they hold no state that changes results).
+_LOADED_MODELS: "OrderedDict[tuple, object]" = OrderedDict()
+_LOADED_MODELS_MAX = 4
+
+
+def loaded_models(folder, kinds):
+    """``ModelSet.load(folder, kinds=kinds)``, reused while none of the folder's files changed."""
+    from .modelset import ModelSet
+    folder = Path(folder).resolve()
+    stamp = tuple(sorted((p.name, p.stat().st_mtime_ns, p.stat().st_size) for p in folder.iterdir() if p.is_file()))
+    key = (str(folder), tuple(kinds), stamp)
+    if key in _LOADED_MODELS:
+        _LOADED_MODELS.move_to_end(key)
+        return _LOADED_MODELS[key]
+    models = ModelSet.load(folder, kinds=kinds)
+    _LOADED_MODELS[key] = models
+    while len(_LOADED_MODELS) > _LOADED_MODELS_MAX:
+        _LOADED_MODELS.popitem(last=False)
+    return models
+
+
 def run_eval_cell(cfg: ExperimentConfig, seed: int, n: int, method: str, task: str) -> Dict:
     from .eval.methods import build_actor
-    from .modelset import ModelSet
     from .eval.rollout import evaluate_actor, record_from_episodes
     store, key = artefact_store(cfg), eval_key(seed, n, method, task, cfg.physics)
     signature = eval_signature(cfg, method, task)
@@ -421,7 +445,7 @@ def run_eval_cell(cfg: ExperimentConfig, seed: int, n: int, method: str, task: s
         return cached
     from .envs import make_env
     t0 = time.perf_counter()
-    models = ModelSet.load(stage2_dir(cfg, seed, n), kinds=method_kinds(method, cfg.kind))
+    models = loaded_models(stage2_dir(cfg, seed, n), method_kinds(method, cfg.kind))
     actor = build_actor(method, models, cfg.method_options())
     make = lambda: make_env(task, max_keyposes=cfg.max_keyposes, physics=cfg.physics)  # noqa: E731
     seeds = cfg.eval_seeds(task)

@@ -1,6 +1,9 @@
 """Tiny end-to-end study on the kinematic stand-in tasks: collect → pre-train → transfer →
 evaluate every method → report; cached rerun; the expert-trained unimanual policy succeeds."""
+import dataclasses
 import json
+import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -416,3 +419,34 @@ def test_stage1_uses_the_asked_number_of_demos_from_a_larger_cache(tmp_path):
     finally:
         if not registered_before:
             unregister_synthetic_tasks()
+
+
+@pytest.mark.slow
+def test_eval_cells_reuse_the_loaded_models(study, tmp_path, monkeypatch):
+    """A worker loads a (seed, N) folder's models once for all of its cells; a changed file loads
+    them again; the records are the same as with models loaded for the cell alone."""
+    import energyaction.experiment as E
+    from energyaction.modelset import ModelSet
+    cfg, _ = study
+    cfg = dataclasses.replace(cfg, out=str(tmp_path / "out"))
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "stage2").symlink_to(Path(study[0].out) / "stage2")
+    loads = []
+    real_load = ModelSet.load.__func__
+    monkeypatch.setattr(ModelSet, "load", classmethod(lambda cls, *a, **k: loads.append(a[0]) or real_load(cls, *a, **k)))
+    E._LOADED_MODELS.clear()
+    task = "synthetic_bimanual_pick"
+    first = E.run_eval_cell(cfg, 0, 10, "full", task)
+    second = E.run_eval_cell(cfg, 0, 10, "independent", task)  # same folder and kinds: no second load
+    assert len(loads) == 1
+    for method, rec in (("full", first), ("independent", second)):
+        Path(E.eval_path(cfg, 0, 10, method, task)).unlink()
+        E._LOADED_MODELS.clear()
+        again = E.run_eval_cell(cfg, 0, 10, method, task)
+        assert again["episode_success"] == rec["episode_success"] and again["steps"] == rec["steps"]
+    assert len(loads) == 3
+    calib = E.stage2_dir(cfg, 0, 10) / "calibration.json"
+    os.utime(calib, ns=(calib.stat().st_atime_ns, calib.stat().st_mtime_ns + 1))
+    Path(E.eval_path(cfg, 0, 10, "full", task)).unlink()
+    E.run_eval_cell(cfg, 0, 10, "full", task)
+    assert len(loads) == 4
