@@ -1,0 +1,58 @@
+"""How precise is a 25-episode cell? A study evaluated with more episodes per task and seed
+(the evaluation seeds are a prefix-stable stream: the first 25 are the main table's) summarised
+per demo count and method: success % (mean ± std over training seeds of each seed's task average)
+over all episodes, over the first 25 (the main table's protocol) and over the rest, the paired
+difference to the joint policy over all episodes with its standard error (the same task seeds for
+both methods: SE of the mean per-episode difference, over seeds x tasks x episodes), and the
+share of episodes with an arm-arm collision.
+
+    python docs/results/summarize_precision.py runs/precision/results.json
+"""
+import json
+import sys
+from collections import defaultdict
+
+import numpy as np
+
+from energyaction import methods
+
+
+def main(path: str, first: int = 25) -> None:
+    records = json.loads(open(path).read())["records"]
+    outcome = defaultdict(dict)  # (method, demos) -> {(seed, task): success array}
+    collided = defaultdict(lambda: [0, 0])  # (method, demos) -> [episodes with arm-arm contact, episodes]
+    for r in records:
+        outcome[(r["method"], r["demos"])][(r["seed"], r["task"])] = np.asarray(r["episode_success"], float)
+        collided[(r["method"], r["demos"])][0] += r["collisions"]
+        collided[(r["method"], r["demos"])][1] += r["episodes"]
+    demos = sorted({r["demos"] for r in records})
+    names = [m for m in methods.names() if any(r["method"] == m for r in records)]
+    n_ep = {len(v) for cells in outcome.values() for v in cells.values()}
+    print(f"episodes per task and seed: {sorted(n_ep)}; training seeds: {sorted({r['seed'] for r in records})}")
+    print()
+    print(f"| demos | method | all episodes | first {first} | the rest | - joint (all, paired ± SE) | "
+          "arm-arm collisions (all) |")
+    print("|---|---|---|---|---|---|---|")
+
+    def per_seed(cells, sl):
+        seeds = sorted({s for s, _ in cells})
+        return np.array([np.mean([100.0 * cells[(s, t)][sl].mean() for (ss, t) in cells if ss == s]) for s in seeds])
+
+    for n in demos:
+        for m in names:
+            cells = outcome[(m, n)]
+            cols = []
+            for sl in (slice(None), slice(0, first), slice(first, None)):
+                v = per_seed(cells, sl)
+                cols.append(f"{v.mean():.1f} ± {v.std():.1f}")
+            diff = ""
+            if m != "joint" and ("joint", n) in outcome:
+                ref = outcome[("joint", n)]
+                d = np.concatenate([cells[k] - ref[k] for k in sorted(cells) if k in ref])
+                diff = f"{100 * d.mean():+.1f} ± {100 * d.std(ddof=1) / np.sqrt(len(d)):.1f}"
+            c, e = collided[(m, n)]
+            print(f"| {n} | {methods.label(m)} | " + " | ".join(cols) + f" | {diff} | {100 * c / e:.1f} % ({c} of {e}) |")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1])
