@@ -3,7 +3,9 @@
 # "Physics presets"): the 3 demo tasks at 20 demos, 3 training seeds (the study's settings,
 # run_study_demo_tasks.sh), each preset on two sets of 25 evaluation seeds per task and seed: A (the
 # study's, base 1000003) and B (base 2000003). The models are trained once, in $OUT/A; $OUT/B links
-# to them. Each cell records its seconds (model loading + episodes, one worker each).
+# to them. Each cell records its seconds (model loading + episodes, one worker each). Each experiment
+# call rewrites $OUT/<set>/results.json and table.md (they end up holding the last, `fast`, run);
+# the comparison is the summary printed at the end, from the per-cell records under eval/.
 set -euo pipefail
 OUT=${OUT:-runs/physics_presets}
 COMMON=(--tasks dual_push_buttons,coordinated_lift_ball,coordinated_push_box --seeds 3 --episodes 25

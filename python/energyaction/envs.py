@@ -116,8 +116,9 @@ class TaskEnv(gym.Env):
         render_mode: None or "rgb_array" (``render()`` returns the front camera's RGB image).
         action_mode: "keypose" (physical keyposes) or "normalized" ([-1, 1], see the module doc).
         physics: physics preset of the simulated task (``energyaction.sim.PHYSICS_PRESETS``:
-            "default", "fast", "reference").
-        task_kwargs: keyword arguments for ``tasks.make`` (``arm``, ``variation``, ...).
+            "default", "fast", "reference"); None: "default" for a task name, the instance's own
+            preset for a Task instance.
+        **task_kwargs: keyword arguments for ``tasks.make`` (``arm``, ``variation``, ...).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
@@ -125,7 +126,7 @@ class TaskEnv(gym.Env):
     def __init__(self, task: Union[str, Task], obs_mode: str = "state", *, cameras: Sequence[str] = CAMERAS,
                  image_size: int = 128, num_points: int = 4096, voxel_size: float = 0.01,
                  max_keyposes: Optional[int] = None, render_mode: Optional[str] = None,
-                 action_mode: str = "keypose", physics: str = "default", **task_kwargs):
+                 action_mode: str = "keypose", physics: Optional[str] = None, **task_kwargs):
         if obs_mode not in OBS_MODES:
             raise ValueError(f"obs_mode: expected one of {OBS_MODES}, got {obs_mode!r}")
         if action_mode not in ACTION_MODES:
@@ -140,12 +141,12 @@ class TaskEnv(gym.Env):
         if obs_mode != "state" and not cameras:
             raise ValueError(f"cameras: obs_mode {obs_mode!r} needs at least one camera")
         if isinstance(task, Task):
-            if getattr(task, "physics", "default") != physics:
+            if physics is not None and getattr(task, "physics", "default") != physics:
                 raise ValueError(f"physics: the task instance runs the {getattr(task, 'physics', 'default')!r} "
                                  f"preset, not {physics!r} (pass the name, or build the task with physics=...)")
             self.task: Task = task
         else:
-            if physics != "default":  # tasks without the Bullet scene (no presets) keep working by default
+            if physics not in (None, "default"):  # tasks without the Bullet scene (no presets) work by default
                 if not issubclass(task_registry.task_class(task), SimTask):
                     raise ValueError(f"physics: task {task!r} has no Bullet scene; only 'default' applies, "
                                      f"got {physics!r}")

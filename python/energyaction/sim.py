@@ -29,7 +29,8 @@ gripper is closed and is reported by :attr:`Arm.grasp_assist_active`.
 from __future__ import annotations
 
 import os
-from typing import Dict, List, Optional, Sequence, Tuple
+from types import MappingProxyType
+from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -215,17 +216,22 @@ REFERENCE_SCENE: dict = {}
 #: - ``"fast"``: for quick evaluation loops on the bimanual tasks (sweeps, tuning, smoke tests),
 #:   not for reported tables or for collecting demonstrations: physics at 120 Hz instead of 240 Hz,
 #:   25 solver iterations instead of 50, and the arms moving at the joint velocity limits instead
-#:   of half of them (3-4x fewer physics steps per keypose on the demo's tasks, each cheaper).
+#:   of half of them (2.2-4x fewer physics steps per keypose on the demo's tasks, each cheaper).
 #:   Outcomes are not bit-identical to ``"default"``; measured (docs/results/README.md, "Physics
-#:   presets"): trained policies on the demo's tasks keep their success rates within the standard
-#:   error with the same outcome on 96-100 % of the episodes; the experts of the 13 bimanual tasks
+#:   presets"): trained policies on the demo's tasks keep their success rates within 2.2 points
+#:   with the same outcome on 96-100 % of the episodes, but margins between methods can move by
+#:   2-4 points (rank methods under "default"); the experts of the 13 bimanual tasks
 #:   stay >= 90 % on 20 seeds, but unimanual slide_block_to_target falls to 30 % (push_box 90 %).
 #: - ``"reference"``: the executor before the evaluation-throughput work (benchmarks' baseline).
-PHYSICS_PRESETS: Dict[str, Dict[str, dict]] = {
-    "default": {"scene": {}, "executor": {}},
-    "fast": {"scene": {"time_step": 1.0 / 120.0, "solver_iterations": 25}, "executor": {"velocity_scale": 1.0}},
-    "reference": {"scene": REFERENCE_SCENE, "executor": REFERENCE_EXECUTOR},
-}
+def _frozen_preset(scene: dict, executor: dict) -> Mapping[str, Mapping[str, object]]:
+    return MappingProxyType({"scene": MappingProxyType(dict(scene)), "executor": MappingProxyType(dict(executor))})
+
+
+PHYSICS_PRESETS: Mapping[str, Mapping[str, Mapping[str, object]]] = MappingProxyType({
+    "default": _frozen_preset({}, {}),
+    "fast": _frozen_preset({"time_step": 1.0 / 120.0, "solver_iterations": 25}, {"velocity_scale": 1.0}),
+    "reference": _frozen_preset(REFERENCE_SCENE, REFERENCE_EXECUTOR),
+})  # read-only: a changed preset would change every task made afterwards
 
 
 def physics_preset(name: str) -> Tuple[dict, dict]:
@@ -237,13 +243,34 @@ def physics_preset(name: str) -> Tuple[dict, dict]:
     return dict(preset["scene"]), dict(preset["executor"])
 
 
+def _executor_options_struct(options: Mapping[str, object]):
+    """``_core`` ExecutorOptions with ``options`` set; TypeError for unknown names, ValueError naming
+    the option for a value of the wrong type (ranges are checked by ``execute_keyposes``)."""
+    o = _s.ExecutorOptions()
+    for name, value in options.items():
+        if name not in _EXECUTOR_OPTIONS:
+            raise TypeError(f"unexpected executor option {name!r}; expected one of {', '.join(_EXECUTOR_OPTIONS)}")
+        if name == "on_record" and value is not None and not callable(value):
+            raise ValueError(f"on_record: expected a callable f(t) or None, got {type(value).__name__}")
+        try:
+            setattr(o, name, value)
+        except TypeError:
+            expected = type(getattr(_s.ExecutorOptions(), name)).__name__
+            raise ValueError(f"{name}: expected a {expected}, got {value!r}") from None
+    return o
+
+
 def check_executor_options(options: dict, name: str = "executor_options") -> dict:
-    """``options`` (a dict of :meth:`DualPandaScene.execute_keyposes` options) after checking the keys."""
+    """``options`` (a dict of :meth:`DualPandaScene.execute_keyposes` options) after checking the
+    names and value types; ``cartesian`` is chosen per keypose (``Task.step(cartesian=...)``)."""
     if not isinstance(options, dict):
         raise ValueError(f"{name}: expected a dict of executor options, got {options!r}")
     unknown = sorted(set(options) - set(_EXECUTOR_OPTIONS))
     if unknown:
         raise ValueError(f"{name}: unknown executor option(s) {unknown}; valid: {', '.join(_EXECUTOR_OPTIONS)}")
+    if "cartesian" in options:
+        raise ValueError(f"{name}: 'cartesian' is chosen per keypose (Task.step(action, cartesian=...)), not here")
+    _executor_options_struct(options)
     return dict(options)
 
 
@@ -402,13 +429,7 @@ class DualPandaScene:
             k = k[None, :]
         if k.ndim != 2 or k.shape[1] != 16:
             raise ValueError(f"keyposes: expected shape (K, 16), got {np.shape(keyposes)}")
-        o = _s.ExecutorOptions()
-        for name, value in options.items():
-            if name not in _EXECUTOR_OPTIONS:
-                raise TypeError(f"unexpected executor option {name!r}; expected one of {', '.join(_EXECUTOR_OPTIONS)}")
-            if name == "on_record" and value is not None and not callable(value):
-                raise ValueError(f"on_record: expected a callable f(t) or None, got {type(value).__name__}")
-            setattr(o, name, value)
+        o = _executor_options_struct(options)
         hook = getattr(self, "_frame_hook", None)
         if hook is not None and options.get("on_record") is None:
             o.on_record = hook[0]

@@ -28,6 +28,12 @@ def test_presets_and_their_errors():
         tasks.make("push_button", physics="quick")
     with pytest.raises(ValueError, match=r"executor_options: unknown executor option\(s\) \['speed'\]"):
         tasks.make("push_button", executor_options={"speed": 2.0})
+    with pytest.raises(ValueError, match="velocity_scale: expected a float, got 'a'"):
+        tasks.make("push_button", executor_options={"velocity_scale": "a"})
+    with pytest.raises(ValueError, match="executor_options: 'cartesian' is chosen per keypose"):
+        tasks.make("push_button", executor_options={"cartesian": True})
+    with pytest.raises(TypeError):  # the presets are read-only
+        sim.PHYSICS_PRESETS["fast"]["executor"]["velocity_scale"] = 0.1
 
 
 def test_fast_preset_runs_fewer_steps_and_overrides_stack():
@@ -65,9 +71,9 @@ def test_environments_take_the_preset():
     assert env.spec.make().unwrapped.task.physics == "fast"
     assert envs.make_env("push_button").task.physics == "default"
     task = tasks.make("push_button", physics="fast")
-    assert envs.make_env(task, physics="fast").task is task
-    with pytest.raises(ValueError, match="physics: the task instance runs the 'fast' preset"):
-        envs.make_env(task)
+    assert envs.make_env(task, physics="fast").task is task and envs.make_env(task).task is task
+    with pytest.raises(ValueError, match="physics: the task instance runs the 'fast' preset, not 'default'"):
+        envs.make_env(task, physics="default")
 
 
 def test_tasks_without_a_scene_take_only_the_default(point_task):

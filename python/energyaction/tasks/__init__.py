@@ -109,7 +109,9 @@ def task_id(name: str) -> int:
 
 def make(name: str, seed: int = 0, **kwargs) -> Task:
     """Construct task ``name`` reset at ``seed``. Keyword arguments go to the task (``arm``,
-    ``variation``, task-specific options)."""
+    ``variation``, task-specific options; the Bullet tasks also take ``physics`` (a preset of
+    ``sim.PHYSICS_PRESETS``), ``scene_options``, ``executor_options`` and ``grasp_assist``,
+    see ``SimTask``)."""
     return task_class(name)(seed=seed, **kwargs)
 
 
