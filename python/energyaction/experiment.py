@@ -120,9 +120,8 @@ class ExperimentConfig:
                 raise ValueError("backend: 'ray' needs the ray package: pip install '.[ray]' (or pip install ray)")
         elif self.ray_address:
             raise ValueError("ray_address: only used with backend='ray'")
-        from .sim import PHYSICS_PRESETS
-        if self.physics not in PHYSICS_PRESETS:
-            raise ValueError(f"physics: expected one of {', '.join(PHYSICS_PRESETS)}, got {self.physics!r}")
+        from .sim import physics_preset
+        physics_preset(self.physics)  # ValueError naming physics and the presets
         artefact_store(self)   # fails early on a bad plug-in
 
     @property

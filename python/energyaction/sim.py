@@ -208,6 +208,11 @@ _EXECUTOR_OPTIONS = (
 REFERENCE_EXECUTOR = {"stall_time": 0.0, "velocity_scale": 0.5, "uniform_path_timing": True}
 REFERENCE_SCENE: dict = {}
 
+
+def _frozen_preset(scene: dict, executor: dict) -> Mapping[str, Mapping[str, object]]:
+    return MappingProxyType({"scene": MappingProxyType(dict(scene)), "executor": MappingProxyType(dict(executor))})
+
+
 #: Named physics settings of the simulated tasks: ``{name: {"scene": DualPandaScene options,
 #: "executor": execute_keyposes options}}``, chosen with ``tasks.make(..., physics=name)``,
 #: ``envs.make_env(..., physics=name)``, ``energyaction eval/experiment --physics name``.
@@ -223,10 +228,6 @@ REFERENCE_SCENE: dict = {}
 #:   2-4 points (rank methods under "default"); the experts of the 13 bimanual tasks
 #:   stay >= 90 % on 20 seeds, but unimanual slide_block_to_target falls to 30 % (push_box 90 %).
 #: - ``"reference"``: the executor before the evaluation-throughput work (benchmarks' baseline).
-def _frozen_preset(scene: dict, executor: dict) -> Mapping[str, Mapping[str, object]]:
-    return MappingProxyType({"scene": MappingProxyType(dict(scene)), "executor": MappingProxyType(dict(executor))})
-
-
 PHYSICS_PRESETS: Mapping[str, Mapping[str, Mapping[str, object]]] = MappingProxyType({
     "default": _frozen_preset({}, {}),
     "fast": _frozen_preset({"time_step": 1.0 / 120.0, "solver_iterations": 25}, {"velocity_scale": 1.0}),
